@@ -6,7 +6,10 @@ Node fields are ``(3, n_nodes)``; element quantities are ``(3, 3, n_el)`` or
 
 from __future__ import annotations
 
+from functools import cache
+
 import jax.numpy as jnp
+import numpy as np
 
 __all__ = [
     "corners",
@@ -65,10 +68,32 @@ def cofactor(F):
     return cof, J
 
 
-def sym_max_eig(a11, a22, a33, a12, a13, a23):
-    """Largest eigenvalue of symmetric 3×3 matrices (closed form, Smith 1961).
+@cache
+def _third_angle_poly(degree: int) -> tuple[float, ...]:
+    r"""Monomial coefficients (in :math:`x = 2t - 1`) of :math:`\cos(\tfrac23\arccos t)` on [0, 1].
 
-    doi:10.1145/355578.366316. Arguments are the six components, each (n,).
+    Chebyshev interpolant in float64. With :math:`t = \sqrt{(1 + r)/2}` this is
+    :math:`\cos(\tfrac13\arccos r)`, the trigonometric factor of the closed-form
+    eigenvalue, which is analytic in t on [0, 1] (its only branch point is t = −1),
+    so the interpolant converges geometrically: max error 2.6e-8 at degree 7,
+    3.7e-15 at degree 16 (``tests/test_solver_kernel.py`` checks it).
+    """
+    x = np.cos(np.pi * (np.arange(degree + 1) + 0.5) / (degree + 1))
+    f = np.cos(2.0 / 3.0 * np.arccos(0.5 * (x + 1.0)))
+    cheb = np.polynomial.chebyshev.chebfit(x, f, degree)
+    return tuple(float(c) for c in np.polynomial.chebyshev.cheb2poly(cheb))
+
+
+def sym_max_eig(a11, a22, a33, a12, a13, a23):
+    r"""Largest eigenvalue of symmetric 3×3 matrices (closed form, Smith 1961).
+
+    doi:10.1145/355578.366316: :math:`\lambda_{max} = q + 2p\cos(\tfrac13\arccos r)`.
+    The factor :math:`\cos(\tfrac13\arccos r)` is evaluated as a polynomial in
+    :math:`\sqrt{(1 + r)/2}` (:func:`_third_angle_poly`, degree 7 in float32, 16 in
+    float64, both below the dtype's rounding) instead of ``arccos`` and ``cos``:
+    the two running maxima of every step were ≈ 20 % of the step on XLA:CPU with
+    the trigonometric functions (benchmarks/NOTES.md). Arguments are the six
+    components, each (n,).
     """
     q = (a11 + a22 + a33) / 3.0
     b11, b22, b33 = a11 - q, a22 - q, a33 - q
@@ -83,8 +108,13 @@ def sym_max_eig(a11, a22, a33, a12, a13, a23):
         - a12 * (a12 * b33 - a23 * a13)
         + a13 * (a12 * a23 - b22 * a13)
     )
-    r = jnp.clip(det / (2.0 * p * p * p), -1.0, 1.0)
-    return q + 2.0 * p * jnp.cos(jnp.arccos(r) / 3.0)
+    r = jnp.clip(det / (2.0 * p * p2), -1.0, 1.0)
+    x = 2.0 * jnp.sqrt(0.5 + 0.5 * r) - 1.0
+    coef = _third_angle_poly(7 if jnp.finfo(q.dtype).bits <= 32 else 16)
+    c = jnp.full_like(x, coef[-1])
+    for a in coef[-2::-1]:
+        c = c * x + a
+    return q + 2.0 * p * c
 
 
 def log_strain_max(H):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Mapping
 from functools import partial
 from typing import Any
@@ -26,6 +27,26 @@ _HISTORY_KEYS = (
     "time", "mps95", "mpsr95", "eta_min", "eta_mean", "kinetic", "internal", "hourglass",
     "bulk_viscous", "damage_dissipated", "viscous_dissipated", "external_work", "internal_work",
 )  # fmt: skip
+
+
+def compiler_options() -> dict[str, bool]:
+    """XLA options of the time-step kernels: CPU fast math with IEEE semantics kept.
+
+    ``xla_cpu_enable_fast_math`` lets LLVM reassociate and contract (FMA) the
+    element loops, 17 % faster per step on this 2-core CPU (benchmarks/NOTES.md);
+    NaN/Inf handling, division and the math functions stay exact (the
+    ``honor_*`` options), so the instability checks still see a NaN. The GPU
+    compiler ignores the CPU options. ``HEADIMPACT_FAST_MATH=0`` turns it off.
+    """
+    if os.environ.get("HEADIMPACT_FAST_MATH", "1") == "0":
+        return {}
+    return {
+        "xla_cpu_enable_fast_math": True,
+        "xla_cpu_fast_math_honor_nans": True,
+        "xla_cpu_fast_math_honor_infs": True,
+        "xla_cpu_fast_math_honor_division": True,
+        "xla_cpu_fast_math_honor_functions": True,
+    }
 
 
 class Solver:
@@ -89,8 +110,8 @@ class Solver:
             self.model.groups, kinematics, fn, frame, self.dt, (b1, b2), self.dtype
         )
         self._step = make_step(self.physics, self._driven)
-        self._jit_step = jax.jit(self._step)
-        self._chunk = jax.jit(self._run_chunk)
+        self._jit_step = jax.jit(self._step, compiler_options=compiler_options())
+        self._chunk = jax.jit(self._run_chunk, compiler_options=compiler_options())
         self._fields = jax.jit(partial(_strain_fields, dt=self.dt))
         self._force = jax.jit(
             lambda arr, s: internal_force(self.physics, arr, s.u, s.v, s.material)[0]
