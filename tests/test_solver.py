@@ -252,3 +252,35 @@ def test_stable_step_estimate_is_reported_and_stable():
     assert 0.3 < info["dt_over_h_c_min"] < 1.5
     _, hist = solver.advance(solver.init(), 0.004)
     assert np.all(np.isfinite(hist["kinetic"]))
+
+
+def test_settle_brings_the_brain_to_rest_and_keeps_the_material_memory():
+    from math import erf
+
+    from headimpact.materials import Viscoelastic
+
+    mesh = sphere_phantom(0.006, 0.03)
+    variant = head_variant("lvhe")
+    variant["white_matter"] = OgdenRoxburgh(NeoHooke(6440.0, 1.46e9, 1130.0), 1.2, 50.0, 0.0)
+    rng = np.random.default_rng(0)
+    solver = Solver(mesh, variant, None, dtype="float64")
+    state = solver.init(u0=2e-4 * rng.normal(size=(mesh.n_nodes, 3)))
+    state, _ = solver.advance(state, 200 * solver.dt, progress=False)
+    settled = solver.settle(state)
+    assert float(jnp.abs(settled.u).max()) == 0.0 and float(jnp.abs(settled.v).max()) == 0.0
+    assert int(settled.step) == int(state.step)
+    for g, before, after in zip(solver.model.groups, state.material, settled.material, strict=True):
+        if isinstance(g.material, OgdenRoxburgh):
+            w_max = np.asarray(before.w_max)
+            assert w_max.max() > 0
+            np.testing.assert_array_equal(np.asarray(after.w_max), w_max)
+            expect = 1.0 - np.array([erf(w / 50.0) for w in w_max]) / 1.2
+            np.testing.assert_allclose(np.asarray(after.eta), expect, rtol=1e-12)
+        if isinstance(g.material, Viscoelastic):
+            assert float(jnp.abs(before.h).max()) > 0
+            assert float(jnp.abs(after.h).max()) == 0.0
+            np.testing.assert_array_equal(after.dissipated, before.dissipated)
+    # at rest and undeformed: no internal force, no strain
+    assert float(jnp.abs(solver.internal_force(settled)).max()) == 0.0
+    with pytest.raises(Exception, match="frame"):
+        Solver(mesh, variant, None, dtype="float64", frame="inertial").settle(settled)

@@ -85,6 +85,7 @@ BAD = [
     ("[loading]\ncycles = 2.5", ["loading.cycles", "2.5", "an integer"]),
     ("[loading]\npulse_ms = 0", ["loading.pulse_ms", "> 0"]),
     ("[loading]\nrest_ms = -5", ["loading.rest_ms", "-5", ">= 0"]),
+    ("[loading]\nrest_mode = 'paused'", ["loading.rest_mode", "'paused'", "'settled'"]),
     ("[loading]\npeak_rad_s = [36.0]", ["loading.peak_rad_s", "three numbers"]),
     ("[loading]\ntype = 'measured'", ["loading.files", "at least one CSV"]),
     ("[loading]\ntime_unit = 'min'", ["loading.time_unit", "'min'", "'ms'"]),

@@ -138,6 +138,21 @@ def _kill_after_first_checkpoint(run, k):
     raise _Killed(f"killed after {run.key} cycle {k}")
 
 
+def test_settled_rest_leaves_only_the_material_memory(tmp_path):
+    config = load_config("tiny")
+    config["loading"]["rest_mode"] = "settled"
+    config["output"].update(vtu=False, figures=False)
+    run_study(config, tmp_path / "settled", progress=False)
+    rows = _rows(tmp_path / "settled" / "cycles.csv")
+    cm = {(r["variant"], int(r["cycle"])): float(r["cmps95"]) for r in rows}
+    # each pulse starts from rest: the damage-free brain repeats itself exactly
+    assert abs(cm["he", 2] / cm["he", 1] - 1) < 1e-6
+    # and the Mullins brain's growth is the softening alone
+    assert cm["mullins", 2] / cm["mullins", 1] > 1.02
+    report = (tmp_path / "settled" / "report.html").read_text()
+    assert "settled" in report
+
+
 def test_resume_after_kill_equals_uninterrupted_run(tiny, tmp_path):
     config = load_config("tiny")
     out = tmp_path / "killed"

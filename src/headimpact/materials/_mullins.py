@@ -156,3 +156,12 @@ class OgdenRoxburgh(Wrapper):
     def dissipated_energy(self, state: MullinsState) -> jnp.ndarray:
         """Damage energy φ(η) in J/m³ at the last evaluated deformation, shape (...)."""
         return state.dissipated
+
+    def at_rest(self, state: MullinsState) -> MullinsState:
+        """The state once the point has come to rest undeformed: W_max (the memory) kept.
+
+        η and φ are those of W_dev = 0 under the same W_max (η = 1 − erf(z)/r,
+        z = W_max/m_eff), i.e. the fully unloaded point of the softened path.
+        """
+        eta, phi, w_max = self._softening(jnp.zeros_like(state.w_max), state.w_max)
+        return MullinsState(w_max, eta, phi)

@@ -199,6 +199,16 @@ class Viscoelastic(Wrapper):
         """Viscous energy density dissipated so far in J/m³, shape (...)."""
         return state.dissipated
 
+    def at_rest(self, state: ViscoState) -> ViscoState:
+        """The state long after the point came to rest undeformed: every branch relaxed.
+
+        Viscous stresses H_i decay as exp(−t/τ_i) at a fixed configuration, so a
+        rest ≫ τ leaves H = 0 and, at C̄ = I, X = 0; the energy dissipated so far
+        is kept (the branch energy released in that relaxation is not added).
+        """
+        eye = jnp.broadcast_to(jnp.eye(3, dtype=state.cbar.dtype), state.cbar.shape)
+        return ViscoState(jnp.zeros_like(state.h), jnp.zeros_like(state.x), eye, state.dissipated)
+
 
 def _floats(name: str, values: Any) -> list[float]:
     try:

@@ -183,16 +183,46 @@ class Solver:
             rotation=jnp.asarray([1.0, 0.0, 0.0, 0.0], f),
             translation=jnp.zeros((2, 3), f),
         )
-        # Central differences carry v at t − dt/2: start it at v0 − ½ dt a(u0), so that
-        # a body released from rest really is at rest at t = 0 (energy exact to O(dt²)).
+        return self.reset_cycle(self._half_step_back(s))
+
+    def _half_step_back(self, s: SolverState) -> SolverState:
+        """Central differences carry v at t − dt/2: set it to v(t) − ½ dt a(t).
+
+        So a body released from rest really is at rest at time t (energy exact to
+        O(dt²)); ``s.v`` holds v(t) on entry.
+        """
         dv = self._chunk(self.arrays, s, np.int32(1))[0].v - s.v  # reuses the loop's compile
-        s = s._replace(v=s.v - 0.5 * self.arrays.free * dv)
-        return self.reset_cycle(s)
+        return s._replace(v=s.v - 0.5 * self.arrays.free * dv)
 
     def reset_cycle(self, state: SolverState) -> SolverState:
         """Start a new cycle window: running maxima restart from the current values."""
         mps, mpsr, _ = self._fields(self.arrays, state.u, state.v)
         return state._replace(cmps=mps, cmpsr=mpsr)
+
+    def settle(self, state: SolverState) -> SolverState:
+        """The brain brought to rest in the skull: u = 0, v(t) = 0, material memory kept.
+
+        The limit of a long rest in which all motion relative to the skull has
+        decayed (the paper's premise for its 200 ms rest: strains below 10 % of
+        peak). Each material's ``at_rest(state)`` gives its state undeformed after
+        that rest (Mullins: W_max kept, η and φ at W = 0; Prony: branches relaxed);
+        a material without it keeps its state. Time, running maxima and the
+        accumulated energies are unchanged; the kinetic and stored energy the
+        brain still held is simply gone from the next record (not dissipation).
+        Skull frame only: in the inertial frame the skull's own displacement is u.
+        """
+        if self.physics.frame != "skull":
+            raise ParameterError(
+                "frame", self.physics.frame, "'skull' (settle needs u relative to the skull)"
+            )
+        material = tuple(
+            g.material.at_rest(st) if hasattr(g.material, "at_rest") else st
+            for g, st in zip(self.model.groups, state.material, strict=True)
+        )
+        rest = state._replace(
+            u=jnp.zeros_like(state.u), v=jnp.zeros_like(state.v), material=material
+        )
+        return self._half_step_back(rest)
 
     def step(self, state: SolverState) -> SolverState:
         """Advance one time step ``dt`` (jitted; use :meth:`advance` for long runs)."""

@@ -7,7 +7,10 @@ velocity ω, angular acceleration α, centre acceleration a, all in that frame)
     m \\ddot u = -f_{int} - m\\,[a + \alpha\times r + \\omega\times(\\omega\times r)
                 + 2\\,\\omega\times\\dot u],\\qquad r = X + u
 
-integrated by central differences; the Coriolis term uses the mid-step
+integrated by central differences. The Euler term uses the mean angular
+acceleration over the step's velocity interval, [ω(t + Δt/2) − ω(t − Δt/2)]/Δt,
+so the rigid-body impulse is exact (the same ω the inertial mode rotates the
+skull with). The Coriolis term uses the mid-step
 velocity (v⁻ + v⁺)/2, solved in closed form (a Cayley rotation), so it does
 no work. In the inertial-frame mode the body forces vanish and the skull nodes
 are driven along the rigid motion instead.
@@ -187,7 +190,13 @@ def make_step(ph: Physics, driven):
         v0 = s.v
         if ph.frame == "skull":
             om = _kin(ph, "angular_velocity", t)
-            al = _kin(ph, "angular_acceleration", t)
+            # Euler term from the impulse over the step, not α(t) dt: exact for any ω,
+            # also across the jumps of α where a half-sine pulse starts and ends
+            # (sampling α there hung on the rounding of t, ≈ 0.2 % in a cycle's CMPS95).
+            al = (
+                _kin(ph, "angular_velocity", t + 0.5 * dt)
+                - _kin(ph, "angular_velocity", t - 0.5 * dt)
+            ) / dt
             a = _kin(ph, "linear_acceleration", t)
             r = arr.X + s.u
             f_b = -m * (a[:, None] + _cross(al, r) + _cross(om, _cross(om, r)))

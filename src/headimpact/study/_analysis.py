@@ -305,7 +305,13 @@ def _warnings(results, chosen) -> list[str]:
             "factor); per-element cycle maxima are tracked at every step."
         )
     load = results.config["loading"]
-    if load["type"] != "measured" and load["rest_ms"] < 200.0:
+    if load.get("rest_mode") == "settled":
+        out.append(
+            "Rest mode 'settled': at the end of every rest the brain was brought to rest "
+            "in the skull (displacement and velocity set to zero, material memory kept), "
+            "so cycle-to-cycle changes come from the material state alone."
+        )
+    elif load["type"] != "measured" and load["rest_ms"] < 200.0:
         out.append(
             f"The rest after each pulse is {load['rest_ms']:g} ms, shorter than the "
             "paper's 200 ms: brain motion may not have decayed fully before the next "

@@ -33,7 +33,10 @@ def physics_config(config: dict) -> dict:
     a killed run and its resume; everything else must match.
     """
     keep = ("head", "variants", "loading", "solver")
-    return {k: config[k] for k in keep}
+    out = {k: config[k] for k in keep}
+    if out["loading"].get("rest_mode") == "dynamic":  # a checkpoint from before the key
+        out["loading"] = {k: v for k, v in out["loading"].items() if k != "rest_mode"}
+    return out
 
 
 def _digest(arrays: dict[str, np.ndarray]) -> str:

@@ -301,6 +301,8 @@ def _run_one(
                         row if name not in run.fields else np.concatenate([run.fields[name], row])
                     )
             run.cycles.append({"cycle": k + 1})
+            if config["loading"].get("rest_mode") == "settled":
+                state = solver.settle(state)
             state = solver.reset_cycle(state)
             run.info["steps"] = int(state.step)
             run.info["solve_s"] = time.perf_counter() - solve0

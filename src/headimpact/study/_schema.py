@@ -16,6 +16,9 @@ __all__ = ["Key", "SCHEMA", "VARIANTS", "AXES", "LOADING_TYPES", "HEAD_SOURCES",
 VARIANTS = ("mullins", "he", "lvhe")
 AXES = ("coronal", "sagittal", "axial")
 LOADING_TYPES = ("single-axis", "multiaxial", "measured")
+#: What happens at the end of each rest: ``dynamic`` simulates straight on (the paper);
+#: ``settled`` brings the brain to rest in the skull, keeping only the material memory.
+REST_MODES = ("dynamic", "settled")
 HEAD_SOURCES = ("builtin", "phantom", "segmentation")
 FIELDS = ("cmps", "cmpsr", "damage", "region")
 
@@ -99,6 +102,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "cycles": Key("int", 5, low=1, high=1000, doc="number of impacts per sequence"),
         "pulse_ms": Key("float", 15.0, low=0.0, high=1000.0, low_open=True, doc="pulse, ms"),
         "rest_ms": Key("float", 200.0, low=0.0, high=10000.0, doc="rest after every pulse, ms"),
+        "rest_mode": Key(
+            "str",
+            "dynamic",
+            REST_MODES,
+            doc="dynamic: the brain moves on into the next pulse; settled: at rest at each pulse",
+        ),
         "peak_rad_s": Key(
             "list[float]", [15.0, 36.0, 19.8], doc="single-axis peak |ω| (x, y, z), rad/s"
         ),
