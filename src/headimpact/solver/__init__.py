@@ -59,7 +59,9 @@ output_interval=5e-4, fixed_dofs=None, prescribed=None, power_iterations=100)``
   name (or id) → Material (e.g. ``head_variant("mullins")``); missing ``skull``
   means rigid. ``kinematics``: object with ``angular_velocity(t)``,
   ``angular_acceleration(t)`` and optionally ``linear_acceleration(t)``
-  (jnp-traceable in scalar t, (3,) in the head frame), or None.
+  (jnp-traceable in scalar t, (3,) in the head frame), or None. The Euler
+  force uses the impulse [ω(t + dt/2) − ω(t − dt/2)]/dt of each step (exact
+  across the jumps of α of a half-sine pulse); α itself is not sampled.
 - ``dtype``: "float32"/"float64" (default: :func:`headimpact.precision.get_dtype`).
 - ``center``: rotation centre, m (default origin = head centre of mass).
 - ``fixed_dofs`` (n_nodes, 3) bool; ``prescribed=(mask (n_nodes, 3) bool,
@@ -91,6 +93,11 @@ Methods (``state`` is a :class:`SolverState`, an immutable NamedTuple pytree):
   original order (NaN for rigid elements): ``cmps``, ``cmpsr`` (running maxima
   since the last reset), ``mps`` (current), ``eta``, ``wdev_max`` (J/m³).
 - ``reset_cycle(state) -> SolverState``: start a new cycle window.
+- ``settle(state) -> SolverState``: the brain at rest in the skull (u = 0,
+  v(t) = 0) with its material memory kept (``Material.at_rest`` where a model
+  has one: Mullins W_max kept, Prony branches relaxed); skull frame only.
+- ``element_volumes() -> (n_elements,)`` reference volumes in m³, original
+  order (rigid: 0).
 - ``state_to_dict(state)`` / ``state_from_dict(dict)``: checkpoint as a flat
   dict of numpy arrays (``np.savez``-able); resuming is bit-for-bit.
 - ``internal_force(state) -> (n_nodes, 3)`` N; ``time(state)`` s; ``info()``;

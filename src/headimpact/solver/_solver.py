@@ -246,6 +246,10 @@ class Solver:
         out[self.model.order] = np.asarray(x)
         return out
 
+    def element_volumes(self) -> np.ndarray:
+        """Reference volume of every element of the mesh in m³, original order (rigid: 0)."""
+        return self._to_original(np.asarray(self.arrays.volume, float), fill=0.0)
+
     def cycle_fields(self, state: SolverState) -> dict[str, np.ndarray]:
         """Per-element fields of the current cycle, original element order (NaN for rigid).
 

@@ -244,9 +244,7 @@ def _run_one(
         build_s=time.perf_counter() - t_build,
     )
     if "volume" not in mesh_info:  # element volumes as the solver computed them (rigid: 0)
-        vol = np.zeros(head.mesh.n_elements)
-        vol[solver.model.order] = np.asarray(solver.model.arrays.volume, float)
-        mesh_info["volume"] = vol
+        mesh_info["volume"] = solver.element_volumes()
     state = solver.init()
     start = 0
     if header:
