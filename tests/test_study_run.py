@@ -153,6 +153,31 @@ def test_settled_rest_leaves_only_the_material_memory(tmp_path):
     assert "settled" in report
 
 
+def test_diverged_cycle_is_rerun_with_a_halved_step(tiny, tmp_path, monkeypatch):
+    import headimpact.solver._solver as solver_module
+
+    real = solver_module.stable_step
+    # 3x the stable step: the first solver diverges, dt/2 (0.9x) may, dt/4 must not
+    monkeypatch.setattr(solver_module, "stable_step", lambda *a: 3.0 * real(*a))
+    config = load_config("tiny")
+    config["variants"]["names"] = ["he"]
+    config["output"].update(vtu=False, figures=False)
+    res = run_study(config, tmp_path / "refined", progress=False)
+    (run,) = res.runs
+    assert run.status == "complete" and run.info["refinements"]
+    assert run.info["refinements"][0]["cycle"] == 1
+    header = json.loads(
+        str(np.load(tmp_path / "refined" / "checkpoints" / "he_sagittal.npz")["__header__"])
+    )
+    assert header["refine"] == run.info["refine"] >= 1
+    ref = {int(r["cycle"]): float(r["cmps95"]) for r in _rows(tiny / "cycles.csv")
+           if r["variant"] == "he"}  # fmt: skip
+    got = {int(r["cycle"]): float(r["cmps95"]) for r in _rows(tmp_path / "refined" / "cycles.csv")}
+    for c in ref:
+        assert abs(got[c] / ref[c] - 1) < 0.01
+    assert any("halved" in w for w in res.warnings)
+
+
 def test_resume_after_kill_equals_uninterrupted_run(tiny, tmp_path):
     config = load_config("tiny")
     out = tmp_path / "killed"

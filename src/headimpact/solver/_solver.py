@@ -224,6 +224,22 @@ class Solver:
         )
         return self._half_step_back(rest)
 
+    def adopt(self, state: SolverState, dt_old: float) -> SolverState:
+        r"""A state of a solver with step ``dt_old`` continued with this solver's ``dt``.
+
+        Same mesh and materials, another time step (e.g. halved after a
+        divergence). The time is kept: ``step`` becomes ``t / dt`` (must be whole);
+        the half-step velocity is moved from ``t − dt_old/2`` to ``t − dt/2``,
+        :math:`v \leftarrow v + \tfrac12(\Delta t_{old} - \Delta t)\,a(t)`.
+        """
+        t = int(state.step) * dt_old
+        n = round(t / self.dt)
+        if abs(n * self.dt - t) > 1e-6 * self.dt:
+            raise ParameterError("dt_old", dt_old, f"a step putting t = {t} s on the grid of dt")
+        s = state._replace(step=jnp.asarray(n, jnp.int32))
+        dv = self._chunk(self.arrays, s, np.int32(1))[0].v - s.v  # = dt a(t)
+        return s._replace(v=s.v + (0.5 * (dt_old - self.dt) / self.dt) * self.arrays.free * dv)
+
     def step(self, state: SolverState) -> SolverState:
         """Advance one time step ``dt`` (jitted; use :meth:`advance` for long runs)."""
         return self._jit_step(self.arrays, state)

@@ -323,6 +323,13 @@ def _warnings(results, chosen) -> list[str]:
             "elements and carry no anatomical meaning."
         )
     for run in results.runs:
+        for r in run.info.get("refinements", []):
+            out.append(
+                f"Run {run.variant}/{run.case}: cycle {r['cycle']} diverged at "
+                f"{r['t_s'] * 1e3:.1f} ms and was rerun from its start with the time step "
+                f"halved to {r['dt_s'] * 1e6:.3g} µs (kept for the rest of the run): large "
+                "deformation shrinks the stable step."
+            )
         if run.status != "complete":
             out.append(
                 f"Run {run.variant}/{run.case} stopped after {run.n_done} of "

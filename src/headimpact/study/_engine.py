@@ -152,8 +152,12 @@ def select_device(name: str):
         ) from None
 
 
-def make_solver(mesh, materials: dict, kinematics, solver: dict):
-    """Construct the explicit solver for one run from the ``[solver]`` section."""
+def make_solver(mesh, materials: dict, kinematics, solver: dict, refine: int = 0, base=None):
+    """Construct the explicit solver for one run from the ``[solver]`` section.
+
+    ``refine`` > 0 (with ``base``, the solver built with ``refine = 0``) gives one
+    whose step is ``base.dt / 2**refine`` exactly, on the same output grid.
+    """
     from headimpact.solver import Solver
 
     kwargs: dict[str, Any] = {
@@ -164,4 +168,8 @@ def make_solver(mesh, materials: dict, kinematics, solver: dict):
         kwargs["safety"] = solver["safety"]
     if solver["hourglass"] >= 0:
         kwargs["hourglass"] = solver["hourglass"]
+    if refine:
+        # just above dt/2^k: the solver's ceil(interval/dt) steps per output is then
+        # exactly 2^k times the base's, whatever the rounding of the division
+        kwargs["dt"] = base.dt / 2**refine * (1.0 + 1e-9)
     return Solver(mesh, materials, kinematics, **kwargs)

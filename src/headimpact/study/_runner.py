@@ -220,9 +220,13 @@ def _run_one(
     progress: bool,
     on_cycle,
 ) -> None:
-    """Run (or resume) one (variant, case) cycle by cycle, checkpointing each boundary."""
-    from headimpact.study._engine import make_solver
+    """Run (or resume) one (variant, case) cycle by cycle, checkpointing each boundary.
 
+    A cycle that diverges is run again from its start with the time step halved,
+    up to :data:`MAX_REFINE` times (explicit steps shrink with the elements: a
+    brain sheared to MPS ≈ 0.4 needs ≈ 2/3 of the undeformed stable step); the
+    finer step is kept for the rest of the run and recorded.
+    """
     path = out / "checkpoints" / f"{run.key}.npz"
     identity = {
         "config": physics_config(config),
@@ -235,91 +239,140 @@ def _run_one(
     if resume and path.exists():  # checked before the (slow) solver build
         header, arrays = load_checkpoint(path, identity)
     t_build = time.perf_counter()
-    solver = _cached_solver(
-        identity, lambda: make_solver(head.mesh, materials, seq, config["solver"])
-    )
+    solvers = _SolverLadder(identity, head.mesh, materials, seq, config["solver"])
+    refine = int(header.get("refine", 0))
+    solver = solvers.get(refine)
     run.info.update(
-        dt_s=float(solver.dt),
-        n_deformable=int(solver.n_elements),
         build_s=time.perf_counter() - t_build,
+        n_deformable=int(solver.n_elements),
+        dt_s=float(solver.dt),
     )
     if "volume" not in mesh_info:  # element volumes as the solver computed them (rigid: 0)
         mesh_info["volume"] = solver.element_volumes()
-    state = solver.init()
-    start = 0
+    state, start = solver.init(), 0
     if header:
-        state = solver.state_from_dict(
-            {k[6:]: v for k, v in arrays.items() if k.startswith("state/")}
-        )
-        start = int(header["cycles_done"])
-        run.fields = {k[7:]: v for k, v in arrays.items() if k.startswith("fields/")}
-        run.history = {k[8:]: v for k, v in arrays.items() if k.startswith("history/")}
-        run.cycles = [{"cycle": k + 1} for k in range(start)]
-        run.info["steps"] = int(header.get("steps", 0))
-        run.info["solve_s"] = float(header.get("solve_s", 0.0))
-    sampler = None
-    if config["loading"]["type"] == "measured":  # validation outputs (SPEC §6)
-        from headimpact.geometry import BRAIN_BULK, REGION_ID
-        from headimpact.study._validation import StrainSampler
-
-        brain = np.isin(mesh_info["region"], [REGION_ID[n] for n in BRAIN_BULK])
-        sampler = StrainSampler(solver, brain, mesh_info["volume"])
+        state, start = _restore(run, solver, header, arrays)
+    sampler = _sampler(solver, config, mesh_info)
     solve0 = time.perf_counter() - run.info.get("solve_s", 0.0)
-    label = f"{run.variant}/{run.case}"
-    with run_progress(
-        label,
-        seq.duration,
-        seq.n_cycles,
-        float(seq.windows[start - 1, 1]) if start else 0.0,
-        progress,
-    ) as bar:
-
-        def update(info):
-            bar.update(info["t"], info["step"])
-
+    t0 = float(seq.windows[start - 1, 1]) if start else 0.0
+    with run_progress(f"{run.variant}/{run.case}", seq.duration, seq.n_cycles, t0, progress) as bar:
         for k in range(start, seq.n_cycles):
             bar.cycle(k + 1)
-            t_end = float(seq.windows[k, 1])
-            try:
-                if sampler is None:
-                    state, hist = solver.advance(state, t_end, progress=update)
-                else:
-                    state, hist = _advance_sampled(solver, state, t_end, update, sampler)
-            except InstabilityError as exc:
+            state, solver, refine = _run_cycle(
+                run, solvers, solver, refine, state, float(seq.windows[k, 1]), bar, sampler
+            )
+            if config["loading"].get("rest_mode") == "settled":
+                state = solver.settle(state)
+            state = solver.reset_cycle(state)
+            run.info.update(steps=int(state.step), dt_s=float(solver.dt), refine=refine)
+            run.info["solve_s"] = time.perf_counter() - solve0
+            _save(path, identity, run, solver, state, k + 1)
+            if on_cycle is not None:
+                on_cycle(run, k + 1)
+    run.status = "complete"
+
+
+#: How often a diverged cycle is rerun with the time step halved.
+MAX_REFINE = 2
+
+
+class _SolverLadder:
+    """The run's solvers by refinement level k (time step ``dt / 2**k``), built on demand."""
+
+    def __init__(self, identity, mesh, materials, seq, solver_cfg):
+        from headimpact.study._engine import make_solver
+
+        self.identity, self._make = identity, make_solver
+        self._args = (mesh, materials, seq, solver_cfg)
+
+    def get(self, refine: int):
+        base = None if refine == 0 else self.get(0)
+        return _cached_solver(
+            {**self.identity, "refine": refine},
+            lambda: self._make(*self._args, refine=refine, base=base),
+        )
+
+
+def _run_cycle(run, solvers, solver, refine, state, t_end, bar, sampler):
+    """One cycle window to ``t_end``; on divergence rerun it with a halved step."""
+
+    def update(info):
+        bar.update(info["t"], info["step"])
+
+    while True:
+        try:
+            if sampler is None:
+                new, hist = solver.advance(state, t_end, progress=update)
+            else:
+                new, hist = _advance_sampled(solver, state, t_end, update, sampler)
+        except InstabilityError as exc:
+            if refine >= MAX_REFINE:
                 partial = getattr(exc, "history", None)
                 if partial is not None and len(partial.get("time", [])):
                     _append_history(run, partial)
                 raise
-            _append_history(run, hist)
-            fields = solver.cycle_fields(state)
-            for name in _FIELD_KEYS:
-                if name in fields:
-                    row = np.asarray(fields[name])[None]
-                    run.fields[name] = (
-                        row if name not in run.fields else np.concatenate([run.fields[name], row])
-                    )
-            run.cycles.append({"cycle": k + 1})
-            if config["loading"].get("rest_mode") == "settled":
-                state = solver.settle(state)
-            state = solver.reset_cycle(state)
-            run.info["steps"] = int(state.step)
-            run.info["solve_s"] = time.perf_counter() - solve0
-            arrays = {f"state/{k_}": v for k_, v in solver.state_to_dict(state).items()}
-            arrays.update({f"fields/{k_}": v for k_, v in run.fields.items()})
-            arrays.update({f"history/{k_}": v for k_, v in run.history.items()})
-            save_checkpoint(
-                path,
+            finer = solvers.get(refine + 1)
+            run.info.setdefault("refinements", []).append(
                 {
-                    **identity,
-                    "cycles_done": k + 1,
-                    "steps": run.info["steps"],
-                    "solve_s": run.info["solve_s"],
-                },
-                arrays,
+                    "cycle": len(run.cycles) + 1,
+                    "t_s": getattr(exc, "time", float("nan")),
+                    "dt_s": float(finer.dt),
+                }
             )
-            if on_cycle is not None:
-                on_cycle(run, k + 1)
-    run.status = "complete"
+            state, solver, refine = finer.adopt(state, solver.dt), finer, refine + 1
+            if sampler is not None:
+                sampler.use(solver)
+            continue
+        _append_history(run, hist)
+        fields = solver.cycle_fields(new)
+        for name in _FIELD_KEYS:
+            if name in fields:
+                row = np.asarray(fields[name])[None]
+                run.fields[name] = (
+                    row if name not in run.fields else np.concatenate([run.fields[name], row])
+                )
+        run.cycles.append({"cycle": len(run.cycles) + 1})
+        return new, solver, refine
+
+
+def _restore(run: RunRecord, solver, header: dict, arrays: dict):
+    """Solver state and the run's records from a checkpoint; returns (state, cycles done)."""
+    state = solver.state_from_dict({k[6:]: v for k, v in arrays.items() if k.startswith("state/")})
+    start = int(header["cycles_done"])
+    run.fields = {k[7:]: v for k, v in arrays.items() if k.startswith("fields/")}
+    run.history = {k[8:]: v for k, v in arrays.items() if k.startswith("history/")}
+    run.cycles = [{"cycle": k + 1} for k in range(start)]
+    run.info["steps"] = int(header.get("steps", 0))
+    run.info["solve_s"] = float(header.get("solve_s", 0.0))
+    run.info["refinements"] = list(header.get("refinements", []))
+    return state, start
+
+
+def _sampler(solver, config, mesh_info):
+    """The validation strain sampler of a measured-kinematics run, else None."""
+    if config["loading"]["type"] != "measured":
+        return None
+    from headimpact.geometry import BRAIN_BULK, REGION_ID
+    from headimpact.study._validation import StrainSampler
+
+    brain = np.isin(mesh_info["region"], [REGION_ID[n] for n in BRAIN_BULK])
+    return StrainSampler(solver, brain, mesh_info["volume"])
+
+
+def _save(path: Path, identity: dict, run: RunRecord, solver, state, cycles_done: int) -> None:
+    """Checkpoint the run at a cycle boundary (atomic)."""
+    arrays = {f"state/{k}": v for k, v in solver.state_to_dict(state).items()}
+    arrays.update({f"fields/{k}": v for k, v in run.fields.items()})
+    arrays.update({f"history/{k}": v for k, v in run.history.items()})
+    header = {
+        **identity,
+        "cycles_done": cycles_done,
+        "steps": run.info["steps"],
+        "solve_s": run.info["solve_s"],
+        "refine": run.info.get("refine", 0),
+        "refinements": run.info.get("refinements", []),
+    }
+    save_checkpoint(path, header, arrays)
 
 
 def _advance_sampled(solver, state, t_end: float, update, sampler):

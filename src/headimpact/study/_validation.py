@@ -34,6 +34,10 @@ class StrainSampler:
         self._idx = np.flatnonzero(np.asarray(brain_mask))
         self._vol = np.asarray(volume)[self._idx]
 
+    def use(self, solver) -> None:
+        """Sample the states of ``solver`` from now on (same mesh, e.g. a finer step)."""
+        self._solver = solver
+
     def __call__(self, state) -> dict[str, float]:
         """Record of the strain statistics at ``state``."""
         from headimpact import metrics as mt
