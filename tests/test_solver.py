@@ -284,3 +284,25 @@ def test_settle_brings_the_brain_to_rest_and_keeps_the_material_memory():
     assert float(jnp.abs(solver.internal_force(settled)).max()) == 0.0
     with pytest.raises(Exception, match="frame"):
         Solver(mesh, variant, None, dtype="float64", frame="inertial").settle(settled)
+
+
+def test_adopt_continues_a_run_with_a_halved_step():
+    mesh = block((3, 3, 3))
+    X = mesh.nodes / 0.03
+    u0 = 0.0005 * np.stack([np.sin(np.pi * X[:, 1]), X[:, 2] * X[:, 0], np.cos(X[:, 0])], 1)
+    kw = {"dtype": "float64", "bulk_viscosity": (0, 0), "safety": 0.5}
+    coarse = Solver(mesh, {"white_matter": SOFT}, **kw)
+    fine = Solver(mesh, {"white_matter": SOFT}, dt=coarse.dt / 2 * (1 + 1e-9), **kw)
+    assert fine.steps_per_output == 2 * coarse.steps_per_output
+    t_switch, t_end = 300 * coarse.dt, 900 * coarse.dt
+    s, _ = coarse.advance(coarse.init(u0=u0), t_switch)
+    s = fine.adopt(s, coarse.dt)
+    assert int(s.step) == 600 and abs(fine.time(s) - t_switch) < 1e-12
+    s, _ = fine.advance(s, t_end)
+    ref, _ = fine.advance(fine.init(u0=u0), t_end)
+    # the switch costs no more than running coarse throughout (an O(dt²) scheme)
+    ref_coarse, _ = coarse.advance(coarse.init(u0=u0), t_end)
+    err = float(jnp.abs(s.u - ref.u).max())
+    assert err < float(jnp.abs(ref_coarse.u - ref.u).max())
+    with pytest.raises(Exception, match="grid"):
+        coarse.adopt(s._replace(step=s.step + 1), fine.dt)
