@@ -4,7 +4,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from headimpact.errors import CheckpointError, InstabilityError
+from headimpact.errors import CheckpointError, InstabilityError, ParameterError
 from headimpact.geometry import REGION_ID, HexMesh, sphere_phantom, voxels_to_mesh
 from headimpact.materials import NeoHooke, OgdenRoxburgh, head_variant
 from headimpact.precision import eps
@@ -282,7 +282,7 @@ def test_settle_brings_the_brain_to_rest_and_keeps_the_material_memory():
             np.testing.assert_array_equal(after.dissipated, before.dissipated)
     # at rest and undeformed: no internal force, no strain
     assert float(jnp.abs(solver.internal_force(settled)).max()) == 0.0
-    with pytest.raises(Exception, match="frame"):
+    with pytest.raises(ParameterError, match="frame"):
         Solver(mesh, variant, None, dtype="float64", frame="inertial").settle(settled)
 
 
@@ -304,5 +304,5 @@ def test_adopt_continues_a_run_with_a_halved_step():
     ref_coarse, _ = coarse.advance(coarse.init(u0=u0), t_end)
     err = float(jnp.abs(s.u - ref.u).max())
     assert err < float(jnp.abs(ref_coarse.u - ref.u).max())
-    with pytest.raises(Exception, match="grid"):
+    with pytest.raises(ParameterError, match="grid"):
         coarse.adopt(s._replace(step=s.step + 1), fine.dt)
