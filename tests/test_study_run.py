@@ -99,6 +99,7 @@ def test_tiny_study_summary_fields_and_report(tiny):
         "device",
         "precision",
         "wall_time_s",
+        "solve_time_s",
         "n_elements",
         "dt_s",
         "steps",
@@ -187,8 +188,14 @@ def test_resume_after_kill_equals_uninterrupted_run(tiny, tmp_path):
     assert not (out / "summary.json").exists()
     with pytest.raises(ConfigError, match="--resume"):
         run_study(config, out, progress=False)  # an unfinished run is not silently redone
+    from headimpact.study._checkpoint import load_checkpoint
+
+    header, _ = load_checkpoint(out / "checkpoints" / "mullins_sagittal.npz", {})
     resumed = run_study(config, out, resume=True, progress=False)
     assert resumed.complete and resumed.provenance["resumed"]
+    # The solver time of the killed session is carried over, not forgotten.
+    assert resumed.runs[0].info["solve_s"] > header["solve_s"] > 0
+    assert resumed.provenance["solve_time_s"] >= resumed.runs[0].info["solve_s"]
     assert _rows(out / "cycles.csv") == _rows(tiny / "cycles.csv")
     for key in ("mullins_sagittal", "he_sagittal"):
         a = np.load(out / "fields" / "cycle_fields.npz")[f"{key}/cmps"]
@@ -283,3 +290,28 @@ def test_ctrl_c_keeps_completed_cycles_in_the_report_and_resumes(tiny, tmp_path)
     assert "interrupted" in (out / "report.html").read_text()
     assert run_study(config, out, resume=True, progress=False).complete
     assert _rows(out / "cycles.csv") == _rows(tiny / "cycles.csv")
+
+
+def test_checkpoint_of_another_mesh_is_refused(tiny, tmp_path, monkeypatch):
+    # Same config and element count, one element relabelled (as a geometry fix would do):
+    # resuming must refuse rather than continue the old mesh's state on the new one.
+    from headimpact.study import _engine
+
+    out = tmp_path / "remeshed"
+    (out / "checkpoints").mkdir(parents=True)
+    (out / "checkpoints" / "mullins_sagittal.npz").write_bytes(
+        (tiny / "checkpoints" / "mullins_sagittal.npz").read_bytes()
+    )
+    build = _engine.build_head_for
+
+    def relabelled(cfg):
+        head = build(cfg)
+        region = np.array(head.mesh.region)
+        soft = np.flatnonzero(region != region[0])
+        region[soft[0]] = region[0]
+        object.__setattr__(head.mesh, "region", region)
+        return head
+
+    monkeypatch.setattr(_engine, "build_head_for", relabelled)
+    with pytest.raises(CheckpointError, match="mesh_sha256"):
+        run_study(load_config("tiny"), out, resume=True, progress=False)

@@ -175,7 +175,11 @@ def _model_summary(results) -> list[tuple[str, str]]:
         ("precision / device", f"{c['solver']['precision']} / {p.get('device', '?')}"),
         ("time step", ", ".join(dts) or "?"),
         ("steps (all runs)", str(p.get("steps", "?"))),
-        ("wall time", f"{p.get('wall_time_s', float('nan')):.1f} s"),
+        ("wall time (this session)", f"{p.get('wall_time_s', float('nan')):.1f} s"),
+        (
+            "solver time (all runs and sessions)",
+            f"{p.get('solve_time_s', float('nan')):.1f} s",
+        ),
         ("headimpact version", str(p.get("version", "?"))),
         ("git revision", str(p.get("git_revision") or "not available")),
     ]

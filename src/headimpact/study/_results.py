@@ -127,7 +127,9 @@ class StudyResults:
     validation : dict
         Validation-study histories and CORA ratings (empty otherwise).
     provenance : dict
-        Version, git revision, device, precision, wall time, element count...
+        Version, git revision, device, precision, wall time of this session
+        (``wall_time_s``), solver time summed over runs and resumed sessions
+        (``solve_time_s``), element count...
     warnings : list of str
         Shown at the top of the report.
     """

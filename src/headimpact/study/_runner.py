@@ -177,6 +177,10 @@ def run_study(
                     run.status, run.error = "partial", "interrupted"
                     interrupted = True
         results.provenance["wall_time_s"] = time.perf_counter() - wall0
+        # Summed over runs and over the sessions of a resumed study (checkpointed per run).
+        results.provenance["solve_time_s"] = float(
+            sum(r.info.get("solve_s", 0.0) for r in results.runs)
+        )
         results.provenance["steps"] = int(sum(r.info.get("steps", 0) for r in results.runs))
         results.provenance["n_elements"] = results.mesh["n_elements"]
         results.provenance["dt_s"] = sorted(
@@ -208,6 +212,26 @@ def _mesh_info(head) -> dict[str, Any]:
     }
 
 
+def mesh_digest(mesh) -> str:
+    """SHA-256 of a mesh's topology, voxel grid and region labels.
+
+    A checkpoint is only resumed on the mesh it was computed on: a changed head
+    build (e.g. a geometry fix that relabels a few voxels) keeps the element
+    count, so the count alone cannot tell. Integers only, so the digest does not
+    depend on the platform's floating-point rounding.
+    """
+    import hashlib
+
+    h = hashlib.sha256()
+    arrays = [mesh.elements, mesh.region, mesh.cell_data.get("ijk", np.zeros(0))]
+    for a in arrays:
+        a = np.ascontiguousarray(np.asarray(a, dtype=np.int64))
+        h.update(str(a.shape).encode() + a.tobytes())
+    size = mesh.voxel_size
+    h.update(repr(None if size is None else round(float(size), 12)).encode())
+    return h.hexdigest()
+
+
 def _run_one(
     run: RunRecord,
     head,
@@ -233,6 +257,7 @@ def _run_one(
         "variant": run.variant,
         "case": run.case,
         "n_elements": int(head.mesh.n_elements),
+        "mesh_sha256": mesh_digest(head.mesh),
         "version": __version__,
     }
     header, arrays = ({}, {})
