@@ -52,3 +52,26 @@ def test_invalid_choice_is_rejected_by_the_parser(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["run", "tiny", "--out", str(tmp_path), "--precision", "float16"])
     assert "float16" in capsys.readouterr().err
+
+
+def test_show_prints_a_builtin_study_that_loads_back(tmp_path, capsys):
+    from headimpact.study import load_config
+
+    assert main(["show", "paper-single-axis"]) == 0
+    copy = tmp_path / "my.toml"
+    copy.write_text(capsys.readouterr().out)
+    assert load_config(copy) == load_config("paper-single-axis")
+    assert main(["show", "nope"]) == 1
+    err = capsys.readouterr().err
+    assert "no built-in study 'nope'" in err and "validation" in err
+
+
+def test_builtin_validation_without_data_says_how_to_supply_it(tmp_path, capsys, monkeypatch):
+    # The experimental kinematics are the user's: the message names the file and the fix,
+    # and nothing is written before the input is known to be there.
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "validation", "--out", str(tmp_path / "v"), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "kinematics file not found: kinematics.csv" in err
+    assert "headimpact show validation" in err and "Traceback" not in err
+    assert not any((tmp_path / "v").iterdir())

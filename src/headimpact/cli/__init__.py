@@ -20,6 +20,7 @@ __all__ = ["main"]
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("headimpact.cli.demo", "run the built-in demo study on the built-in head"),
     "run": ("headimpact.cli.run", "run a study (built-in name or TOML file)"),
+    "show": ("headimpact.cli.show", "print a built-in study's TOML file (to copy and edit)"),
     "mesh": ("headimpact.cli.mesh", "build the voxel hexahedral head model from a segmentation"),
     "material-test": ("headimpact.cli.material_test", "drive one material point along a path"),
 }

@@ -5,6 +5,7 @@ from headimpact.study._config import (
     builtin_studies,
     config_text,
     load_config,
+    study_text,
     validate_config,
 )
 from headimpact.study._results import RunRecord, StudyResults
@@ -18,5 +19,6 @@ __all__ = [
     "builtin_studies",
     "config_text",
     "load_config",
+    "study_text",
     "validate_config",
 ]

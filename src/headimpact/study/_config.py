@@ -19,7 +19,14 @@ from headimpact.errors import ConfigError
 from headimpact.geometry import REGION_ID
 from headimpact.study._schema import SCHEMA, VARIANTS, Key
 
-__all__ = ["builtin_studies", "load_config", "validate_config", "apply_overrides", "config_text"]
+__all__ = [
+    "builtin_studies",
+    "study_text",
+    "load_config",
+    "validate_config",
+    "apply_overrides",
+    "config_text",
+]
 
 
 def builtin_studies() -> list[str]:
@@ -28,11 +35,20 @@ def builtin_studies() -> list[str]:
     return sorted(p.name[:-5] for p in data.iterdir() if p.name.endswith(".toml"))
 
 
+def study_text(name: str) -> str:
+    """The TOML text of built-in study ``name`` (to copy and edit: ``headimpact show NAME``)."""
+    if name not in builtin_studies():
+        raise ConfigError(
+            f"no built-in study {name!r}; built-in studies: {', '.join(builtin_studies())}"
+        )
+    return (resources.files("headimpact.study") / "data" / f"{name}.toml").read_text()
+
+
 def _read_toml(study: str | Path) -> tuple[dict, str, Path | None]:
     """Return (raw document, origin for messages, directory for relative paths)."""
     path = Path(study)
     if str(study) in builtin_studies() and not path.is_file():
-        text = (resources.files("headimpact.study") / "data" / f"{study}.toml").read_text()
+        text = study_text(str(study))
         origin, base = f"built-in study {study!r}", None
     elif path.is_file():
         text, origin, base = path.read_text(), str(path), path.parent

@@ -7,11 +7,12 @@ arguments of another stage's public API and calls it. No physics here.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from headimpact.errors import ConfigError
+from headimpact.errors import ConfigError, InputError
 
 __all__ = ["Head", "build_head_for", "materials_for", "loading_cases", "make_solver",
            "select_device"]  # fmt: skip
@@ -129,6 +130,16 @@ def loading_cases(loading: dict) -> list[tuple[str, Any]]:
             loading["cycles"], seed=loading["seed"], scale=loading["scale"], rest=rest
         )
         return [("multiaxial", seq)]
+    for path in loading["files"]:
+        if not Path(path).is_file():
+            raise InputError(
+                f"loading.files: kinematics file not found: {path} (relative paths are read "
+                "from the study file's folder; for a built-in study, from the current "
+                "directory). A measured-kinematics study needs your own CSV (columns time, wx, "
+                "wy, wz): write the study out with `headimpact show validation > my.toml`, "
+                "point loading.files (and validation.experimental) at your data and run "
+                "`headimpact run my.toml --out DIR`"
+            )
     seq = ld.read_kinematics_csv(
         loading["files"],
         time_unit=loading["time_unit"],

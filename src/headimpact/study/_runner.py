@@ -154,9 +154,9 @@ def run_study(
         "out_dir": str(out.resolve()),
         "resumed": bool(resume),
     }
+    cases = _engine.loading_cases(config["loading"])  # bad input files fail before any write
     atomic_write_text(out / "resolved_config.toml", config_text(config, provenance))
     with jax.default_device(device):
-        cases = _engine.loading_cases(config["loading"])  # bad input files fail fast
         head = _engine.build_head_for(config["head"])
         results = StudyResults(config=config, provenance=provenance)
         results.mesh = _mesh_info(head)
