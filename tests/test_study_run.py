@@ -19,7 +19,7 @@ import pytest
 from headimpact.cli import main
 from headimpact.errors import CheckpointError, ConfigError
 from headimpact.study import StudyResults, load_config, run_study
-from headimpact.study._results import CYCLE_COLUMNS
+from headimpact.study._results import CYCLE_COLUMNS, RunRecord
 
 jax.config.update("jax_compilation_cache_dir", tempfile.mkdtemp(prefix="headimpact-jax-"))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
@@ -315,3 +315,30 @@ def test_checkpoint_of_another_mesh_is_refused(tiny, tmp_path, monkeypatch):
     monkeypatch.setattr(_engine, "build_head_for", relabelled)
     with pytest.raises(CheckpointError, match="mesh_sha256"):
         run_study(load_config("tiny"), out, resume=True, progress=False)
+
+
+def test_residual_strain_is_the_end_of_rest_mps95_over_the_cycle_peak():
+    from headimpact.study._analysis import residual_strain
+
+    run = RunRecord("he", "sagittal", 2)
+    t = np.linspace(0.0, 0.2, 401)[1:]
+    pulse = np.exp(-(((t % 0.1) - 0.02) ** 2) / 1e-4)  # peak 1 early in each 0.1 s cycle
+    decay = np.where(t <= 0.1, 0.05, 0.3)  # what is left at the end: 5 %, then 30 %
+    run.history = {"time_s": t, "mps95": np.maximum(pulse, decay)}
+    run.cycles = [
+        {"cycle": 1, "t_start_s": 0.0, "t_end_s": 0.1},
+        {"cycle": 2, "t_start_s": 0.1, "t_end_s": 0.2},
+    ]
+    assert residual_strain(run) == pytest.approx(0.3, rel=1e-6)
+    run.cycles = run.cycles[:1]
+    assert residual_strain(run) == pytest.approx(0.05, rel=1e-6)
+    assert residual_strain(RunRecord("he", "sagittal", 2)) is None
+
+
+def test_tiny_study_reports_the_residual_motion_of_its_short_rests(tiny):
+    # The tiny study's 6 ms rests leave the phantom brain ringing: the report says how much.
+    summary = json.loads((tiny / "summary.json").read_text())
+    ratios = [r["residual_mps95_ratio_max"] for r in summary["runs"]]
+    assert all(0.1 < r <= 1.0 for r in ratios)
+    html = (tiny / "report.html").read_text()
+    assert "Residual motion" in html and "rest_mode" in html

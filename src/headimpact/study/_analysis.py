@@ -19,6 +19,8 @@ __all__ = ["analyse"]
 
 #: Hourglass energy above this fraction of internal energy is flagged (SPEC §7).
 HOURGLASS_LIMIT = 0.05
+#: MPS95 left at the end of a rest, as a fraction of the cycle peak (SPEC §4: < 10 %).
+RESIDUAL_LIMIT = 0.10
 
 
 def analyse(results, cases, head) -> None:
@@ -262,6 +264,17 @@ def _strain_rate(results) -> list[dict]:
 
 
 def _warnings(results, chosen) -> list[str]:
+    """The report's warnings: risk coefficients, numerics, loading and run outcomes."""
+    return (
+        _risk_warnings(chosen)
+        + _hourglass_warning(results)
+        + _step_warning(results)
+        + _loading_warnings(results)
+        + _run_warnings(results)
+    )
+
+
+def _risk_warnings(chosen) -> list[str]:
     out = []
     for key, curve in chosen.items():
         if curve.provisional:
@@ -271,6 +284,10 @@ def _warnings(results, chosen) -> list[str]:
             )
         elif "UNCONFIRMED" in curve.confidence:
             out.append(f"Risk curve {curve.name!r} (p_{key}): {curve.confidence}.")
+    return out
+
+
+def _hourglass_warning(results) -> list[str]:
     ratios = []
     for run in results.runs:
         h = run.history
@@ -283,27 +300,53 @@ def _warnings(results, chosen) -> list[str]:
                 ratios.append((ratio, at_peak, run.key))
                 run.info["hourglass_ratio_max"] = ratio
                 run.info["hourglass_ratio_at_peak_internal"] = at_peak
-    if ratios:
-        worst, at_peak, key = max(ratios)
-        level = "exceeds" if worst > HOURGLASS_LIMIT else "stays below"
-        out.append(
-            f"Hourglass energy: the largest hourglass/internal energy ratio is "
-            f"{100 * worst:.2f} % ({key}; {100 * at_peak:.2f} % at the peak of internal "
-            f"energy), which {level} the {100 * HOURGLASS_LIMIT:g} % guideline"
-            + (
-                "; treat strains with caution and refine the mesh."
-                if worst > HOURGLASS_LIMIT
-                else "."
-            )
-        )
+    if not ratios:
+        return []
+    worst, at_peak, key = max(ratios)
+    level = "exceeds" if worst > HOURGLASS_LIMIT else "stays below"
+    advice = "; treat strains with caution and refine the mesh." if worst > HOURGLASS_LIMIT else "."
+    return [
+        f"Hourglass energy: the largest hourglass/internal energy ratio is "
+        f"{100 * worst:.2f} % ({key}; {100 * at_peak:.2f} % at the peak of internal "
+        f"energy), which {level} the {100 * HOURGLASS_LIMIT:g} % guideline" + advice
+    ]
+
+
+def _step_warning(results) -> list[str]:
     dts = sorted({r.info["dt_s"] for r in results.runs if "dt_s" in r.info})
-    if dts:
-        out.append(
-            "Explicit time step "
-            + ", ".join(f"{d * 1e6:.3g} µs" for d in dts)
-            + " (stable-step estimate from the assembled system times the safety "
-            "factor); per-element cycle maxima are tracked at every step."
-        )
+    if not dts:
+        return []
+    return [
+        "Explicit time step "
+        + ", ".join(f"{d * 1e6:.3g} µs" for d in dts)
+        + " (stable-step estimate from the assembled system times the safety "
+        "factor); per-element cycle maxima are tracked at every step."
+    ]
+
+
+def residual_strain(run) -> float | None:
+    """Largest MPS95 at the end of a cycle window over the window's peak MPS95.
+
+    The paper chose its 200 ms rest so that brain strain falls below 10 % of its
+    peak before the next impact; this measures whether it did here (None when
+    the run has no MPS95 history).
+    """
+    h = run.history
+    if not h or "mps95" not in h or not len(h["mps95"]):
+        return None
+    t, mps = np.asarray(h["time_s"]), np.asarray(h["mps95"])
+    worst = None
+    for row in run.cycles:
+        inside = (t > row["t_start_s"]) & (t <= row["t_end_s"] + 1e-12)
+        if inside.sum() < 2 or mps[inside].max() <= 0:
+            continue
+        ratio = float(mps[inside][-1] / mps[inside].max())
+        worst = ratio if worst is None else max(worst, ratio)
+    return worst
+
+
+def _loading_warnings(results) -> list[str]:
+    out = []
     load = results.config["loading"]
     if load.get("rest_mode") == "settled":
         out.append(
@@ -311,17 +354,38 @@ def _warnings(results, chosen) -> list[str]:
             "in the skull (displacement and velocity set to zero, material memory kept), "
             "so cycle-to-cycle changes come from the material state alone."
         )
-    elif load["type"] != "measured" and load["rest_ms"] < 200.0:
-        out.append(
-            f"The rest after each pulse is {load['rest_ms']:g} ms, shorter than the "
-            "paper's 200 ms: brain motion may not have decayed fully before the next "
-            "impact."
-        )
+    elif load["type"] != "measured":
+        if load["rest_ms"] < 200.0:
+            out.append(
+                f"The rest after each pulse is {load['rest_ms']:g} ms, shorter than the "
+                "paper's 200 ms: brain motion may not have decayed fully before the next "
+                "impact."
+            )
+        residual = []
+        for run in results.runs:
+            r = residual_strain(run)
+            if r is not None:
+                run.info["residual_mps95_ratio_max"] = r
+                residual.append((r, run.key))
+        if residual and max(residual)[0] > RESIDUAL_LIMIT:
+            worst, key = max(residual)
+            out.append(
+                f"Residual motion: at the end of a rest MPS95 was still up to "
+                f"{100 * worst:.0f} % of that cycle's peak ({key}); the paper's rest assumes "
+                f"< {100 * RESIDUAL_LIMIT:g} %. The next impact meets a moving brain, so "
+                "damage-free models change from cycle to cycle too; loading.rest_mode = "
+                "'settled' starts every impact from rest."
+            )
     if results.config["head"]["source"] == "phantom":
         out.append(
             "Synthetic sphere phantom: gyral–sulcal 'pairs' are outer vs inner brain "
             "elements and carry no anatomical meaning."
         )
+    return out
+
+
+def _run_warnings(results) -> list[str]:
+    out = []
     for run in results.runs:
         for r in run.info.get("refinements", []):
             out.append(
