@@ -342,3 +342,62 @@ def test_tiny_study_reports_the_residual_motion_of_its_short_rests(tiny):
     assert all(0.1 < r <= 1.0 for r in ratios)
     html = (tiny / "report.html").read_text()
     assert "Residual motion" in html and "rest_mode" in html
+
+
+def test_parallel_jobs_give_the_same_results_and_resume_a_sequential_run(tiny, tmp_path):
+    # Two worker processes, one core each: the same per-cycle numbers and element fields as
+    # the sequential study, bit for bit, also when they resume a killed sequential run.
+    out = tmp_path / "jobs"
+    assert main(["run", "tiny", "--out", str(out), "--jobs", "2", "--quiet"]) == 0
+    assert _rows(out / "cycles.csv") == _rows(tiny / "cycles.csv")
+    a, b = (
+        np.load(out / "fields" / "cycle_fields.npz"),
+        np.load(tiny / "fields" / "cycle_fields.npz"),
+    )
+    for key in a.files:
+        np.testing.assert_array_equal(a[key], b[key])
+    assert json.loads((out / "summary.json").read_text())["provenance"]["jobs"] == 2
+    killed = tmp_path / "killed-then-jobs"
+    with pytest.raises(_Killed):
+        run_study(
+            load_config("tiny"), killed, progress=False, on_cycle=_kill_after_first_checkpoint
+        )
+    resumed = run_study(load_config("tiny"), killed, resume=True, progress=False, jobs=2)
+    assert resumed.complete
+    assert _rows(killed / "cycles.csv") == _rows(tiny / "cycles.csv")
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["--jobs", "0"], ["--jobs", ">= 1"]),
+        (["--jobs", "2", "--device", "gpu"], ["--jobs 2", "gpu"]),
+    ],
+)
+def test_bad_jobs_give_a_clear_message(tmp_path, capsys, argv, words):
+    assert main(["run", "tiny", "--out", str(tmp_path / "o"), "--quiet", *argv]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and all(w in err for w in words), err
+
+
+def test_ctrl_c_of_a_parallel_study_keeps_the_cycles_and_resumes(tiny, tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "jobs-sigint"
+    code = "import sys; from headimpact.cli import main; sys.exit(main(sys.argv[1:]))"
+    argv = [sys.executable, "-c", code, "run", "tiny", "--out", str(out), "--jobs", "2", "--quiet"]
+    proc = subprocess.Popen(argv)
+    ckpt = out / "checkpoints" / "mullins_sagittal.npz"
+    deadline = time.time() + 300
+    while not ckpt.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)  # to the parent only: it stops its workers
+    assert proc.wait(timeout=300) == 130
+    runs = json.loads((out / "summary.json").read_text())["runs"]
+    assert all(r["error"] == "interrupted" for r in runs if r["status"] != "complete")
+    assert runs[0]["cycles_done"] >= 1
+    assert main(["run", "tiny", "--out", str(out), "--resume", "--jobs", "2", "--quiet"]) == 0
+    assert _rows(out / "cycles.csv") == _rows(tiny / "cycles.csv")

@@ -33,6 +33,14 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
         "--resume", action="store_true", help="continue a killed run from its last complete cycle"
     )
     parser.add_argument("--force", action="store_true", help="overwrite a finished study in DIR")
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        metavar="N",
+        help="runs at once, one CPU core each (faster than 1 on a CPU for coarse meshes); "
+        "default 1: one run after the other on all cores",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
@@ -47,7 +55,12 @@ def run(args: argparse.Namespace) -> int:
         precision=args.precision,
     )
     results = run_study(
-        config, args.out, resume=args.resume, force=args.force, progress=not args.quiet
+        config,
+        args.out,
+        resume=args.resume,
+        force=args.force,
+        progress=not args.quiet,
+        jobs=args.jobs,
     )
     print(results.describe())
     return 0 if results.complete else 1

@@ -14,6 +14,7 @@ import shutil
 import subprocess
 import time
 from collections.abc import Callable
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -108,6 +109,7 @@ def run_study(
     force: bool = False,
     progress: bool = True,
     on_cycle: Callable[[RunRecord, int], None] | None = None,
+    jobs: int = 1,
 ) -> StudyResults:
     """Run every (variant, case) of a resolved config and write the results to ``out``.
 
@@ -125,7 +127,11 @@ def run_study(
         Show a rich progress bar per run.
     on_cycle : callable, optional
         Called as ``on_cycle(run, k)`` after cycle ``k`` (1-based) is
-        checkpointed (used by tests to interrupt a run).
+        checkpointed (used by tests to interrupt a run; sequential runs only).
+    jobs : int
+        Runs at once, each in its own process on one CPU core
+        (:mod:`headimpact.study._parallel`); 1 runs them one after the other on
+        all cores. The per-cycle results are the same either way.
 
     Returns
     -------
@@ -142,6 +148,13 @@ def run_study(
     from headimpact.study._output import write_all
 
     out = Path(out)
+    if int(jobs) != jobs or jobs < 1:
+        raise ConfigError(f"invalid --jobs = {jobs!r}: allowed an integer >= 1")
+    if jobs > 1 and config["solver"]["device"] != "cpu":
+        raise ConfigError(
+            f"--jobs {jobs} runs several processes on CPU cores; with device "
+            f"{config['solver']['device']!r} use --jobs 1 (one run holds the GPU)"
+        )
     prepare_output(out, resume, force)
     wall0 = time.perf_counter()
     set_precision(config["solver"]["precision"])
@@ -160,22 +173,23 @@ def run_study(
         head = _engine.build_head_for(config["head"])
         results = StudyResults(config=config, provenance=provenance)
         results.mesh = _mesh_info(head)
-        interrupted = False
-        for variant in config["variants"]["names"]:
-            materials = _engine.materials_for(variant, config["variants"])
-            for case, seq in cases:
-                run = RunRecord(variant, case, seq.n_cycles)
-                results.runs.append(run)
-                if interrupted:
-                    continue
-                try:
-                    _run_one(run, head, results.mesh, materials, seq, config, out, resume,
-                             progress, on_cycle)  # fmt: skip
-                except InstabilityError as exc:
-                    run.status, run.error = "partial", f"{type(exc).__name__}: {exc}"
-                except KeyboardInterrupt:  # Ctrl-C: keep what is done, then stop
-                    run.status, run.error = "partial", "interrupted"
-                    interrupted = True
+        results.runs = [
+            RunRecord(variant, case, seq.n_cycles)
+            for variant in config["variants"]["names"]
+            for case, seq in cases
+        ]
+        results.provenance["jobs"] = int(min(jobs, len(results.runs)))
+        if jobs > 1 and len(results.runs) > 1:
+            from headimpact.study._parallel import run_in_workers
+
+            volume, interrupted = run_in_workers(
+                config, out, resume, results.runs, dict(cases), int(jobs), progress
+            )
+            if volume is not None:
+                results.mesh["volume"] = volume
+        else:
+            interrupted = _run_sequential(results, head, dict(cases), config, out, resume,
+                                          progress, on_cycle)  # fmt: skip
         results.provenance["wall_time_s"] = time.perf_counter() - wall0
         # Summed over runs and over the sessions of a resumed study (checkpointed per run).
         results.provenance["solve_time_s"] = float(
@@ -191,6 +205,23 @@ def run_study(
     if interrupted:
         raise KeyboardInterrupt
     return results
+
+
+def _run_sequential(results, head, seqs, config, out, resume, progress, on_cycle) -> bool:
+    """Run the study's runs one after the other; return True when Ctrl-C stopped it."""
+    from headimpact.study import _engine
+
+    for run in results.runs:
+        materials = _engine.materials_for(run.variant, config["variants"])
+        try:
+            _run_one(run, head, results.mesh, materials, seqs[run.case], config, out, resume,
+                     progress, on_cycle)  # fmt: skip
+        except InstabilityError as exc:
+            run.status, run.error = "partial", f"{type(exc).__name__}: {exc}"
+        except KeyboardInterrupt:  # Ctrl-C: keep what is done, then stop
+            run.status, run.error = "partial", "interrupted"
+            return True
+    return False
 
 
 def _mesh_info(head) -> dict[str, Any]:
@@ -280,7 +311,12 @@ def _run_one(
     sampler = _sampler(solver, config, mesh_info)
     solve0 = time.perf_counter() - run.info.get("solve_s", 0.0)
     t0 = float(seq.windows[start - 1, 1]) if start else 0.0
-    with run_progress(f"{run.variant}/{run.case}", seq.duration, seq.n_cycles, t0, progress) as bar:
+    bars = (
+        nullcontext(progress)  # a worker's bar (study._parallel) is passed in ready-made
+        if hasattr(progress, "cycle")
+        else run_progress(f"{run.variant}/{run.case}", seq.duration, seq.n_cycles, t0, progress)
+    )
+    with bars as bar:
         for k in range(start, seq.n_cycles):
             bar.cycle(k + 1)
             state, solver, refine = _run_cycle(
