@@ -25,7 +25,7 @@ from pathlib import Path
 __all__ = ["run_in_workers"]
 
 #: Seconds between progress messages of one run.
-_PROGRESS_EVERY_S = 0.5
+_PROGRESS_EVERY_S = 1.0
 
 
 def _init_worker(counter, lock) -> None:
@@ -116,7 +116,7 @@ def run_in_workers(config: dict, out: Path, resume: bool, runs: list, seqs: dict
             pending = set(futures)
             while pending:
                 try:
-                    done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                    done, pending = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
                     if bars is not None:
                         bars.drain(queue)
                 except KeyboardInterrupt:  # stop the workers at their next step
@@ -197,6 +197,7 @@ class _Bars:
             TextColumn("ETA"),
             TimeRemainingColumn(),
             console=Console(stderr=True),
+            refresh_per_second=2,  # the parent shares a core with a worker: stay light
         )
         self._tasks, self._rate = {}, {}
         for r in runs:
