@@ -164,16 +164,12 @@ def _stop(pool, pending) -> None:
 def _from_checkpoint(run, out: Path) -> None:
     """Completed cycles of an interrupted run whose worker returned nothing, from disk."""
     from headimpact.study._checkpoint import load_checkpoint
+    from headimpact.study._runner import records_from_checkpoint
 
     run.status, run.error = "partial", "interrupted"
     path = Path(out) / "checkpoints" / f"{run.key}.npz"
-    if not path.exists():
-        return
-    header, arrays = load_checkpoint(path, {})
-    run.fields = {k[7:]: v for k, v in arrays.items() if k.startswith("fields/")}
-    run.history = {k[8:]: v for k, v in arrays.items() if k.startswith("history/")}
-    run.cycles = [{"cycle": k + 1} for k in range(int(header["cycles_done"]))]
-    run.info.update(steps=int(header.get("steps", 0)), solve_s=float(header.get("solve_s", 0.0)))
+    if path.exists():
+        records_from_checkpoint(run, *load_checkpoint(path, {}))
 
 
 def _copy_into(run, record) -> None:
@@ -186,16 +182,12 @@ class _Bars:
 
     def __init__(self, runs, seqs) -> None:
         from rich.console import Console
-        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+        from rich.progress import Progress
+
+        from headimpact.study._progress import columns
 
         self._p = Progress(
-            TextColumn("[bold]{task.description}"),
-            TextColumn("cycle {task.fields[cycle]}"),
-            BarColumn(bar_width=20),
-            TextColumn("{task.completed:.1f}/{task.total:.1f} ms"),
-            TextColumn("{task.fields[rate]:.3g} steps/s"),
-            TextColumn("ETA"),
-            TimeRemainingColumn(),
+            *columns(),
             console=Console(stderr=True),
             refresh_per_second=2,  # the parent shares a core with a worker: stay light
         )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from contextlib import contextmanager
 
-__all__ = ["run_progress"]
+__all__ = ["columns", "run_progress"]
 
 
 class _Bar:
@@ -33,24 +33,11 @@ class _Bar:
         self._p.update(self._task, completed=t_s * 1e3, rate=rate)
 
 
-@contextmanager
-def run_progress(
-    label: str, duration_s: float, n_cycles: int, start_s: float = 0.0, enabled: bool = True
-):
-    """Context yielding a bar handle for one (variant, case) run."""
-    if not enabled:
-        yield _Bar(None, None, n_cycles)
-        return
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
+def columns() -> tuple:
+    """The bar's columns: run, cycle k/N, bar, simulated time, steps/s, elapsed, ETA."""
+    from rich.progress import BarColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    columns = (
+    return (
         TextColumn("[bold]{task.description}"),
         TextColumn("cycle {task.fields[cycle]}"),
         BarColumn(bar_width=20),
@@ -60,7 +47,20 @@ def run_progress(
         TextColumn("ETA"),
         TimeRemainingColumn(),
     )
-    with Progress(*columns, console=Console(stderr=True), transient=False) as progress:
+
+
+@contextmanager
+def run_progress(
+    label: str, duration_s: float, n_cycles: int, start_s: float = 0.0, enabled: bool = True
+):
+    """Context yielding a bar handle for one (variant, case) run."""
+    if not enabled:
+        yield _Bar(None, None, n_cycles)
+        return
+    from rich.console import Console
+    from rich.progress import Progress
+
+    with Progress(*columns(), console=Console(stderr=True), transient=False) as progress:
         task = progress.add_task(
             label, total=duration_s * 1e3, completed=start_s * 1e3, cycle=f"0/{n_cycles}", rate=0.0
         )

@@ -399,14 +399,22 @@ def _run_cycle(run, solvers, solver, refine, state, t_end, bar, sampler):
 def _restore(run: RunRecord, solver, header: dict, arrays: dict):
     """Solver state and the run's records from a checkpoint; returns (state, cycles done)."""
     state = solver.state_from_dict({k[6:]: v for k, v in arrays.items() if k.startswith("state/")})
-    start = int(header["cycles_done"])
+    return state, records_from_checkpoint(run, header, arrays)
+
+
+def records_from_checkpoint(run: RunRecord, header: dict, arrays: dict) -> int:
+    """Fill ``run``'s fields, history, cycles and solver facts from a checkpoint.
+
+    Returns the number of completed cycles.
+    """
+    done = int(header["cycles_done"])
     run.fields = {k[7:]: v for k, v in arrays.items() if k.startswith("fields/")}
     run.history = {k[8:]: v for k, v in arrays.items() if k.startswith("history/")}
-    run.cycles = [{"cycle": k + 1} for k in range(start)]
+    run.cycles = [{"cycle": k + 1} for k in range(done)]
     run.info["steps"] = int(header.get("steps", 0))
     run.info["solve_s"] = float(header.get("solve_s", 0.0))
     run.info["refinements"] = list(header.get("refinements", []))
-    return state, start
+    return done
 
 
 def _sampler(solver, config, mesh_info):
