@@ -401,3 +401,13 @@ def test_ctrl_c_of_a_parallel_study_keeps_the_cycles_and_resumes(tiny, tmp_path)
     assert runs[0]["cycles_done"] >= 1
     assert main(["run", "tiny", "--out", str(out), "--resume", "--jobs", "2", "--quiet"]) == 0
     assert _rows(out / "cycles.csv") == _rows(tiny / "cycles.csv")
+
+
+def test_voxel_volumes_without_a_solver_match_the_solvers(tiny):
+    # Used when an interrupted parallel study has no run that built its solver.
+    from headimpact.study import _engine
+    from headimpact.study._runner import _voxel_volumes
+
+    head = _engine.build_head_for(load_config("tiny")["head"])
+    solver_volumes = np.load(tiny / "fields" / "cycle_fields.npz")["mesh/volume"]
+    np.testing.assert_allclose(_voxel_volumes(head.mesh), solver_volumes, rtol=1e-9)

@@ -22,7 +22,7 @@ import numpy as np
 
 from headimpact import __version__
 from headimpact.errors import ConfigError, InstabilityError
-from headimpact.geometry import REGION_NAME
+from headimpact.geometry import REGION_ID, REGION_NAME
 from headimpact.study._checkpoint import load_checkpoint, physics_config, save_checkpoint
 from headimpact.study._config import config_text
 from headimpact.study._progress import run_progress
@@ -190,6 +190,8 @@ def run_study(
         else:
             interrupted = _run_sequential(results, head, dict(cases), config, out, resume,
                                           progress, on_cycle)  # fmt: skip
+        if "volume" not in results.mesh:  # no run got as far as building its solver
+            results.mesh["volume"] = _voxel_volumes(head.mesh)
         results.provenance["wall_time_s"] = time.perf_counter() - wall0
         # Summed over runs and over the sessions of a resumed study (checkpointed per run).
         results.provenance["solve_time_s"] = float(
@@ -222,6 +224,12 @@ def _run_sequential(results, head, seqs, config, out, resume, progress, on_cycle
             run.status, run.error = "partial", "interrupted"
             return True
     return False
+
+
+def _voxel_volumes(mesh) -> np.ndarray:
+    """Element volumes without a solver: voxel cubes, rigid skull 0 (as the solver reports)."""
+    size = mesh.voxel_size or 0.0
+    return np.where(np.asarray(mesh.region) == REGION_ID["skull"], 0.0, size**3)
 
 
 def _mesh_info(head) -> dict[str, Any]:
