@@ -345,18 +345,21 @@ def test_tiny_study_reports_the_residual_motion_of_its_short_rests(tiny):
 
 
 def test_parallel_jobs_give_the_same_results_and_resume_a_sequential_run(tiny, tmp_path):
-    # Two worker processes, one core each: the same per-cycle numbers and element fields as
-    # the sequential study, bit for bit, also when they resume a killed sequential run.
+    # Two worker processes, one core each. One thread may round XLA's small matrix
+    # products differently from two (on the 6 mm head CMPS95 drifts ~1 % apart by cycle 5);
+    # on the tiny phantom the two modes agree to far better than that.
     out = tmp_path / "jobs"
     assert main(["run", "tiny", "--out", str(out), "--jobs", "2", "--quiet"]) == 0
-    assert _rows(out / "cycles.csv") == _rows(tiny / "cycles.csv")
+    _assert_cycles_close(out, tiny)
     a, b = (
         np.load(out / "fields" / "cycle_fields.npz"),
         np.load(tiny / "fields" / "cycle_fields.npz"),
     )
     for key in a.files:
-        np.testing.assert_array_equal(a[key], b[key])
-    assert json.loads((out / "summary.json").read_text())["provenance"]["jobs"] == 2
+        np.testing.assert_allclose(a[key], b[key], rtol=1e-4, atol=1e-6)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["provenance"]["jobs"] == 2
+    assert {r["threads"] for r in summary["runs"]} == {"one core"}
     killed = tmp_path / "killed-then-jobs"
     with pytest.raises(_Killed):
         run_study(
@@ -364,7 +367,18 @@ def test_parallel_jobs_give_the_same_results_and_resume_a_sequential_run(tiny, t
         )
     resumed = run_study(load_config("tiny"), killed, resume=True, progress=False, jobs=2)
     assert resumed.complete
-    assert _rows(killed / "cycles.csv") == _rows(tiny / "cycles.csv")
+    _assert_cycles_close(killed, tiny)
+    # The run begun on all cores and finished on one is flagged; the fresh one is not.
+    assert [r.info["threads"] for r in resumed.runs] == ["mixed", "one core"]
+    html = (killed / "report.html").read_text()
+    assert "resumed with another --jobs mode" in html
+
+
+def _assert_cycles_close(out, ref):
+    rows, want = _rows(out / "cycles.csv"), _rows(ref / "cycles.csv")
+    assert [(r["variant"], r["cycle"]) for r in rows] == [(r["variant"], r["cycle"]) for r in want]
+    for r, w in zip(rows, want, strict=True):
+        assert float(r["cmps95"]) == pytest.approx(float(w["cmps95"]), rel=1e-4)
 
 
 @pytest.mark.parametrize(

@@ -394,6 +394,13 @@ def _run_warnings(results) -> list[str]:
                 f"halved to {r['dt_s'] * 1e6:.3g} µs (kept for the rest of the run): large "
                 "deformation shrinks the stable step."
             )
+        if run.info.get("threads") == "mixed":
+            out.append(
+                f"Run {run.variant}/{run.case} was resumed with another --jobs mode (one core "
+                "vs all cores) than it ran with before: from the resumed cycle on it agrees "
+                "with an uninterrupted run to floating-point rounding only (CMPS95 ≈ 1 % after "
+                "a few 200 ms cycles at 6 mm), not bit for bit."
+            )
         if run.status != "complete":
             out.append(
                 f"Run {run.variant}/{run.case} stopped after {run.n_done} of "

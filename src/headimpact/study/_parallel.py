@@ -11,9 +11,12 @@ Each worker builds the same head (checked through the mesh digest in every
 checkpoint), pins itself to one core, runs whole runs with
 :func:`~headimpact.study._runner._run_one` (checkpoint at every cycle
 boundary, exactly as in a sequential study) and sends its progress to the
-parent, which draws one bar per run. The per-cycle results do not depend on
-the number of threads: the state is updated element- and node-wise, and only
-the energy sums of the history are reductions.
+parent, which draws one bar per run. The results agree with a sequential
+study to floating-point rounding only: XLA:CPU rounds some of the step's small
+matrix products differently on one thread than on several (each mode is
+deterministic). Rounding differences grow through a rest's ringing: at 6 mm
+CMPS95 agrees to 4 digits in cycle 1 and to ≈ 1 % by cycle 5; on the tiny
+study the two modes are identical. The checkpoint header records the mode.
 """
 
 from __future__ import annotations
@@ -27,9 +30,14 @@ __all__ = ["run_in_workers"]
 #: Seconds between progress messages of one run.
 _PROGRESS_EVERY_S = 1.0
 
+#: How this process runs XLA: "all cores" (a sequential study) or "one core" (a worker).
+THREADS = "all cores"
+
 
 def _init_worker(counter, lock) -> None:
     """Give this worker one core (Linux) and single-threaded XLA (before JAX starts)."""
+    global THREADS
+    THREADS = "one core"
     flags = os.environ.get("XLA_FLAGS", "")
     os.environ["XLA_FLAGS"] = (
         flags + " --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"

@@ -316,6 +316,9 @@ def _run_one(
     state, start = solver.init(), 0
     if header:
         state, start = _restore(run, solver, header, arrays)
+        if run.info["threads"] != _threads():  # rounding differs between the two modes
+            run.info["threads"] = "mixed"
+    run.info.setdefault("threads", _threads())
     sampler = _sampler(solver, config, mesh_info)
     solve0 = time.perf_counter() - run.info.get("solve_s", 0.0)
     t0 = float(seq.windows[start - 1, 1]) if start else 0.0
@@ -422,6 +425,7 @@ def records_from_checkpoint(run: RunRecord, header: dict, arrays: dict) -> int:
     run.info["steps"] = int(header.get("steps", 0))
     run.info["solve_s"] = float(header.get("solve_s", 0.0))
     run.info["refinements"] = list(header.get("refinements", []))
+    run.info["threads"] = header.get("threads", "all cores")  # older checkpoints: sequential
     return done
 
 
@@ -448,8 +452,15 @@ def _save(path: Path, identity: dict, run: RunRecord, solver, state, cycles_done
         "solve_s": run.info["solve_s"],
         "refine": run.info.get("refine", 0),
         "refinements": run.info.get("refinements", []),
+        "threads": run.info.get("threads", _threads()),
     }
     save_checkpoint(path, header, arrays)
+
+
+def _threads() -> str:
+    from headimpact.study import _parallel
+
+    return _parallel.THREADS
 
 
 def _advance_sampled(solver, state, t_end: float, update, sampler):
