@@ -94,9 +94,22 @@ def fig_cmps95_csdm15(results, folder: Path) -> list[Path]:
         fig, (a, b) = plt.subplots(1, 2, figsize=(PAGE_IN, 2.6))
         _per_cycle_panel(a, results, "cmps95", "CMPS95 (–)")
         _per_cycle_panel(b, results, "csdm15", "CSDM15 (volume fraction)")
-        a.legend(loc="best")
-        fig.tight_layout()
+        _legend_below_if_long(fig, a, 2.6)
         return [_save(fig, folder / "cmps95_csdm15_vs_cycle.png")]
+
+
+def _legend_below_if_long(fig, ax, height_in: float, per_row: int = 3) -> None:
+    """Legend inside ``ax`` for a few entries; below the panels (no data hidden) for more."""
+    handles, labels = ax.get_legend_handles_labels()
+    if len(labels) <= per_row:
+        ax.legend(loc="best")
+        fig.tight_layout()
+        return
+    rows = -(-len(labels) // per_row)
+    extra = 0.2 * rows + 0.1
+    fig.set_size_inches(PAGE_IN, height_in + extra)
+    fig.legend(handles, labels, loc="lower center", ncol=per_row, frameon=False)
+    fig.tight_layout(rect=(0, extra / (height_in + extra), 1, 1))
 
 
 def fig_risk(results, folder: Path) -> list[Path]:
