@@ -94,12 +94,13 @@ def fig_cmps95_csdm15(results, folder: Path) -> list[Path]:
         fig, (a, b) = plt.subplots(1, 2, figsize=(PAGE_IN, 2.6))
         _per_cycle_panel(a, results, "cmps95", "CMPS95 (–)")
         _per_cycle_panel(b, results, "csdm15", "CSDM15 (volume fraction)")
-        _legend_below_if_long(fig, a, 2.6)
+        _legend_below_if_long(fig, a)
         return [_save(fig, folder / "cmps95_csdm15_vs_cycle.png")]
 
 
-def _legend_below_if_long(fig, ax, height_in: float, per_row: int = 3) -> None:
+def _legend_below_if_long(fig, ax, per_row: int = 3) -> None:
     """Legend inside ``ax`` for a few entries; below the panels (no data hidden) for more."""
+    height_in = fig.get_size_inches()[1]
     handles, labels = ax.get_legend_handles_labels()
     if len(labels) <= per_row:
         ax.legend(loc="best")

@@ -192,41 +192,33 @@ class _Bars:
         from rich.console import Console
         from rich.progress import Progress
 
-        from headimpact.study._progress import columns
+        from headimpact.study._progress import Bar, columns
 
         self._p = Progress(
             *columns(),
             console=Console(stderr=True),
             refresh_per_second=2,  # the parent shares a core with a worker: stay light
         )
-        self._tasks, self._rate = {}, {}
+        self._bars = {}
         for r in runs:
-            n = seqs[r.case].n_cycles
-            self._tasks[r.key] = self._p.add_task(
-                f"{r.variant}/{r.case}", total=seqs[r.case].duration * 1e3, cycle=f"0/{n}",
-                rate=0.0, n=n,
+            seq = seqs[r.case]
+            task = self._p.add_task(
+                f"{r.variant}/{r.case}", total=seq.duration * 1e3, cycle=f"0/{seq.n_cycles}",
+                rate=0.0,
             )  # fmt: skip
+            self._bars[r.key] = Bar(self._p, task, seq.n_cycles)
         self._p.start()
 
     def drain(self, queue) -> None:
         while not queue.empty():
             key, kind, a, b = queue.get()
-            task = self._tasks[key]
+            bar = self._bars[key]
             if kind == "cycle":
-                n = self._p.tasks[task].fields["n"]
-                self._p.update(task, cycle=f"{a}/{n}")
+                bar.cycle(a)
             elif kind == "time":
-                rate = self._steps_per_s(key, a, b)
-                self._p.update(task, completed=a * 1e3, rate=rate)
+                bar.update(a, b)
             elif kind == "done":
-                total = self._p.tasks[task].total if a == "complete" else None
-                self._p.update(task, cycle=str(a), completed=total)
-
-    def _steps_per_s(self, key, t_s, steps) -> float:
-        now = time.perf_counter()
-        first = self._rate.setdefault(key, (now, steps))
-        dt = now - first[0]
-        return (steps - first[1]) / dt if steps is not None and dt > 0 else 0.0
+                bar.finish(a)
 
     def close(self, queue) -> None:
         try:

@@ -5,10 +5,10 @@ from __future__ import annotations
 import time
 from contextlib import contextmanager
 
-__all__ = ["columns", "run_progress"]
+__all__ = ["Bar", "columns", "run_progress"]
 
 
-class _Bar:
+class Bar:
     """Handle updated by the runner (``cycle``) and by the solver's callback (``update``)."""
 
     def __init__(self, progress, task, n_cycles: int) -> None:
@@ -31,6 +31,12 @@ class _Bar:
             dt = time.perf_counter() - self._t0
             rate = (steps - self._steps0) / dt if dt > 0 else 0.0
         self._p.update(self._task, completed=t_s * 1e3, rate=rate)
+
+    def finish(self, status: str) -> None:
+        """Show the run's final status (a complete run's bar is full)."""
+        if self._p is not None:
+            total = self._p.tasks[self._task].total if status == "complete" else None
+            self._p.update(self._task, cycle=status, completed=total)
 
 
 def columns() -> tuple:
@@ -55,7 +61,7 @@ def run_progress(
 ):
     """Context yielding a bar handle for one (variant, case) run."""
     if not enabled:
-        yield _Bar(None, None, n_cycles)
+        yield Bar(None, None, n_cycles)
         return
     from rich.console import Console
     from rich.progress import Progress
@@ -64,4 +70,4 @@ def run_progress(
         task = progress.add_task(
             label, total=duration_s * 1e3, completed=start_s * 1e3, cycle=f"0/{n_cycles}", rate=0.0
         )
-        yield _Bar(progress, task, n_cycles)
+        yield Bar(progress, task, n_cycles)

@@ -452,7 +452,7 @@ def _save(path: Path, identity: dict, run: RunRecord, solver, state, cycles_done
         "solve_s": run.info["solve_s"],
         "refine": run.info.get("refine", 0),
         "refinements": run.info.get("refinements", []),
-        "threads": run.info.get("threads", _threads()),
+        "threads": run.info["threads"],
     }
     save_checkpoint(path, header, arrays)
 
