@@ -1,18 +1,21 @@
-"""Mesh convergence of the paper's metrics (issue #12 §3), one study per (element, resolution).
+"""Mesh convergence of the paper's metrics (issues #12 §3, #17 §2): one small JSON file per run.
 
-Each study is the built-in head at one resolution, HE and Mullins, coronal and
-sagittal single-axis loading (MMA mean peak, 15 ms half-sine), one 215 ms cycle,
-run with ``headimpact.study.run_study`` exactly as a user runs it (``--jobs``
-workers, checkpoints, the study's analysis). Results: ``OUT/<element>_<res>mm/``.
-``--table`` prints, per (variant, axis), every element and resolution against the
-reference (the finest ``hex8-sri`` run): peak MPS95, CMPS95, CSDM15, CMPSR95,
-residual MPS95 ratio at the end of the rest, max hourglass (stabilisation) ÷
-internal energy while loaded, energy-balance error, elements, steps and the
-run's solver time.
+One run = the built-in head at one brain resolution, one mesh kind, one element,
+one variant (HE or Mullins), one axis (coronal 15 rad/s or sagittal 36 rad/s), one
+15 ms half-sine and the 200 ms rest (215 ms), float32, adaptive step, run with
+``headimpact.study.run_study`` exactly as a user runs it (one study of one run,
+checkpoints, the study's analysis). Each finished run leaves
+``benchmarks/convergence/<mesh>_<element>_<mm>_<variant>_<axis>.json`` (metrics,
+steps, solve seconds, commit, CPU model, what else ran beside it); a run whose file
+exists is skipped, so the reference survives a session's end or a machine change
+(scratch studies go to ``--scratch``, resumable with their checkpoints).
 
-    uv run python benchmarks/convergence.py --out /work/runs/conv --elements c3d8r,hex8-as \\
-        --res 10,8,6 --jobs 2 [--cap]
-    uv run python benchmarks/convergence.py --out /work/runs/conv --table
+Mesh kinds: ``voxels`` (today's uniform voxel head) and ``resolved`` (the CSF layer
+resolved across its anatomical thickness, ``[head] csf_rows``).
+
+    uv run python benchmarks/convergence.py --mesh voxels --elements c3d8r --res 6,4,3 \\
+        --beside "nothing"                       # runs what is missing, one at a time
+    uv run python benchmarks/convergence.py --table     # the NOTES table and the limit
 """
 
 from __future__ import annotations
@@ -20,130 +23,164 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
+import platform
+import subprocess
 import time
 from pathlib import Path
 
 import numpy as np
 
+HERE = Path(__file__).resolve().parent
+ROWS = HERE / "convergence"
+PEAK = {"coronal": 15.0, "sagittal": 36.0}
+#: The metrics a row keeps and the limit table extrapolates.
+METRICS = ("cmps95", "csdm15", "cmpsr95", "peak_mps95")
+
 
 def _parse(argv):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", required=True)
-    p.add_argument("--elements", default="c3d8r,hex8-as,hex8-sri")
-    p.add_argument("--res", default="10,8,6,5,4")
+    p.add_argument("--rows", default=str(ROWS), help="folder of the per-run JSON files")
+    p.add_argument("--scratch", default="/tmp/headimpact-convergence",
+                   help="folder of the runs' studies (checkpoints, resumable)")  # fmt: skip
+    p.add_argument("--mesh", default="voxels", help="voxels, resolved (comma-separated)")
+    p.add_argument("--elements", default="c3d8r")
+    p.add_argument("--res", default="6,4,3")
     p.add_argument("--variants", default="he,mullins")
     p.add_argument("--axes", default="coronal,sagittal")
-    p.add_argument("--jobs", type=int, default=2)
-    p.add_argument("--cap", action="store_true", help="wave-speed cap 'auto' (opt-in speed-up)")
-    p.add_argument("--table", action="store_true")
+    p.add_argument("--no-cap", action="store_true",
+                   help="uncapped (default: the wave-speed cap 'auto', as the rows in NOTES)")
+    p.add_argument("--beside", default="unknown",
+                   help="what else ran on the machine (recorded in each row)")  # fmt: skip
+    p.add_argument("--table", action="store_true", help="print the NOTES tables and the limit")
+    p.add_argument("--dry-run", action="store_true", help="list the runs that are missing")
     return p.parse_args(argv)
 
 
-def _config(element: str, res: float, variants, axes, cap: bool) -> dict:
+def row_name(mesh: str, element: str, res: float, variant: str, axis: str) -> str:
+    """File stem of one run: ``<mesh>_<element>_<mm>_<variant>_<axis>``."""
+    return f"{mesh}_{element}_{res:g}_{variant}_{axis}"
+
+
+def _config(mesh: str, element: str, res: float, variant: str, axis: str, cap: bool) -> dict:
     from headimpact.study import load_config
 
     config = load_config("paper-single-axis")
-    config["study"]["name"] = f"convergence {element} {res:g} mm"
+    config["study"]["name"] = f"convergence {row_name(mesh, element, res, variant, axis)}"
     config["head"]["resolution_mm"] = float(res)
     config["head"]["gyral_sulcal_pairs"] = 0
-    config["variants"]["names"] = list(variants)
-    config["loading"]["axes"] = list(axes)
+    if mesh == "resolved":
+        config["head"]["csf_layer"] = "resolved"
+    config["variants"]["names"] = [variant]
+    config["loading"]["axes"] = [axis]
     config["loading"]["cycles"] = 1
     config["solver"]["element"] = element
     config["solver"]["wave_speed_cap_m_s"] = -1.0 if cap else 0.0
-    config["output"]["vtu"] = False
-    config["output"]["figures"] = False
-    config["output"]["report"] = False
+    for key in ("vtu", "figures", "report"):
+        config["output"][key] = False
     return config
+
+
+def cpu_model() -> str:
+    """``lscpu``'s model name (the speed numbers depend on it)."""
+    try:
+        out = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
+        for line in out.splitlines():
+            if line.startswith("Model name"):
+                return line.split(":", 1)[1].strip()
+    except (OSError, subprocess.CalledProcessError):
+        pass
+    return platform.processor() or "unknown"
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE,
+                              capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def study_metrics(path: Path) -> dict:
+    """The one run of a finished study directory: its metrics, steps and cost."""
+    summary = json.loads((path / "summary.json").read_text())
+    (cycle,) = list(csv.DictReader(open(path / "cycles.csv")))
+    (hist,) = summary["histories"]
+    (info,) = summary["runs"]
+    col = {k: np.asarray(v, float) for k, v in hist.items() if k not in ("variant", "case")}
+    internal, hg = col["internal"], col["hourglass"]
+    loaded = internal > 0.1 * internal.max()
+    stored = col["kinetic"] + internal + hg
+    spent = col["bulk_viscous"] + col["damage_dissipated"] + col["viscous_dissipated"]
+    work = col["external_work"]
+    return {
+        **{k: float(cycle[k]) for k in ("cmps95", "csdm15", "cmpsr95")},
+        "peak_mps95": float(col["mps95"].max()),
+        "residual": float(col["mps95"][-1] / col["mps95"].max()),
+        "hg_ratio": float(np.max(hg[loaded] / internal[loaded])),
+        "balance": float(np.abs(stored + spent - work).max() / np.abs(work).max()),
+        "steps": int(info.get("steps", 0)),
+        "solve_s": float(info.get("solve_s", 0.0)),
+        "elements": int(info.get("n_deformable", 0)),
+        "cap_m_s": info.get("wave_speed_cap_m_s") or 0.0,
+    }
 
 
 def run(args) -> None:
     from headimpact.study import run_study
 
-    out = Path(args.out)
-    for element in args.elements.split(","):
-        for res in (float(r) for r in args.res.split(",")):
-            name = f"{element}_{res:g}mm"
-            if (out / name / "summary.json").exists():
-                continue
-            config = _config(element, res, args.variants.split(","), args.axes.split(","),
-                             args.cap)  # fmt: skip
-            t0 = time.perf_counter()
-            run_study(config, out / name, jobs=args.jobs, progress=False, resume=True)
-            print(f"{name}: {time.perf_counter() - t0:.0f} s", flush=True)
+    rows = Path(args.rows)
+    rows.mkdir(parents=True, exist_ok=True)
+    for mesh in args.mesh.split(","):
+        for element in args.elements.split(","):
+            for res in (float(r) for r in args.res.split(",")):
+                for axis in args.axes.split(","):
+                    for variant in args.variants.split(","):
+                        name = row_name(mesh, element, res, variant, axis)
+                        if (rows / f"{name}.json").exists():
+                            continue
+                        if args.dry_run:
+                            print("missing:", name)
+                            continue
+                        _run_one(run_study, rows, Path(args.scratch), name,
+                                 (mesh, element, res, variant, axis), args)  # fmt: skip
 
 
-def _study(path: Path) -> dict:
-    """Per (variant, axis): the metrics of one study directory (from its summary.json)."""
-    summary = json.loads((path / "summary.json").read_text())
-    cycles = {(r["variant"], r["case"]): r for r in csv.DictReader(open(path / "cycles.csv"))}
-    hist = {(h["variant"], h["case"]): h for h in summary["histories"]}
-    runs = {(r["variant"], r["case"]): r for r in summary["runs"]}
-    out = {}
-    for key, c in cycles.items():
-        col = {k: np.asarray(v, float) for k, v in hist.get(key, {}).items()
-               if k not in ("variant", "case")}  # fmt: skip
-        info = runs.get(key, {})
-        row = {k: float(c[k]) for k in ("cmps95", "csdm15", "cmpsr95")}
-        if col.get("internal") is not None and len(col["internal"]):
-            internal, hg = col["internal"], col["hourglass"]
-            loaded = internal > 0.1 * internal.max()
-            stored = col["kinetic"] + internal + hg
-            spent = col["bulk_viscous"] + col["damage_dissipated"] + col["viscous_dissipated"]
-            W = col["external_work"]
-            row.update(
-                peak_mps95=float(col["mps95"].max()),
-                residual=float(col["mps95"][-1] / col["mps95"].max()),
-                hg_ratio=float(np.max(hg[loaded] / internal[loaded])),
-                balance=float(np.abs(stored + spent - W).max() / np.abs(W).max()),
-            )
-        row.update(steps=int(info.get("steps", 0)), solve_s=float(info.get("solve_s", 0.0)),
-                   n_el=int(info.get("n_deformable", 0)),
-                   cap=info.get("wave_speed_cap_m_s") or 0.0)  # fmt: skip
-        out[key] = row
-    return out
+def _run_one(run_study, rows: Path, scratch: Path, name: str, key: tuple, args) -> None:
+    mesh, element, res, variant, axis = key
+    config = _config(mesh, element, res, variant, axis, not args.no_cap)
+    load0 = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    run_study(config, scratch / name, jobs=1, progress=False, resume=True)
+    wall = time.perf_counter() - t0
+    row = {
+        "mesh": mesh, "element": element, "resolution_mm": res, "variant": variant,
+        "axis": axis, "peak_rad_s": PEAK[axis], "duration_ms": 215.0, "precision": "float32",
+        **study_metrics(scratch / name),
+        "wall_s": round(wall, 1), "commit": _commit(), "cpu_model": cpu_model(),
+        "beside": args.beside, "load_average": [round(load0, 2), round(os.getloadavg()[0], 2)],
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "command": f"benchmarks/convergence.py --mesh {mesh} --elements {element} "
+                   f"--res {res:g} --variants {variant} --axes {axis}"
+                   + (" --no-cap" if args.no_cap else ""),
+    }  # fmt: skip
+    tmp = rows / f".{name}.json.tmp"
+    tmp.write_text(json.dumps(row, indent=1) + "\n")
+    tmp.replace(rows / f"{name}.json")
+    print(f"{name}: CMPS95 {row['cmps95']:.4f}, {row['steps']} steps, {wall:.0f} s", flush=True)
 
 
-def table(out: Path) -> str:
-    """Markdown tables: every (element, resolution) against the finest hex8-sri run."""
-    studies = {}
-    for p in sorted(out.glob("*_*mm")):
-        if (p / "summary.json").exists():
-            element, res = p.name.rsplit("_", 1)
-            studies[(element, float(res[:-2]))] = _study(p)
-    lines = []
-    keys = sorted({k for s in studies.values() for k in s})
-    for key in keys:
-        # the reference of each (variant, axis): its finest hex8-sri run
-        refs = sorted(r for (e, r), s in studies.items() if e == "hex8-sri" and key in s)
-        ref = studies[("hex8-sri", refs[0])][key] if refs else None
-        lines += [
-            f"\n**{key[0]} {key[1]}** (reference: hex8-sri at {refs[0]:g} mm)\n" if ref else
-            f"\n**{key[0]} {key[1]}** (no reference run yet)\n",
-            "| element | mm | elements | peak MPS95 | CMPS95 (Δ ref) | CSDM15 | CMPSR95 | "
-            "residual | hg ÷ int | balance | steps | solve s | c_d cap m/s |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
-        ]  # fmt: skip
-        for (element, res), s in sorted(studies.items(), key=lambda kv: (kv[0][0], -kv[0][1])):
-            r = s.get(key)
-            if r is None:
-                continue
-            d = f" ({100 * (r['cmps95'] / ref['cmps95'] - 1):+.1f} %)" if ref else ""
-            cap = f"{r['cap']:.0f}" if r["cap"] else "none"
-            lines.append(
-                f"| {element} | {res:g} | {r['n_el']} | {r.get('peak_mps95', float('nan')):.4f} | "
-                f"{r['cmps95']:.4f}{d} | {r['csdm15']:.3f} | {r['cmpsr95']:.1f} | "
-                f"{r.get('residual', float('nan')):.2f} | {r.get('hg_ratio', float('nan')):.3f} | "
-                f"{r.get('balance', float('nan')):.1e} | {r['steps']} | {r['solve_s']:.0f} | "
-                f"{cap} |"
-            )
-    return "\n".join(lines)
+def read_rows(rows: Path) -> list[dict]:
+    """Every finished run in ``rows``."""
+    return [json.loads(p.read_text()) for p in sorted(Path(rows).glob("*.json"))]
 
 
 def main(argv=None) -> int:
     args = _parse(argv)
     if args.table:
-        print(table(Path(args.out)))
+        from convergence_table import table  # benchmarks/convergence_table.py
+
+        print(table(read_rows(Path(args.rows))))
         return 0
     run(args)
     return 0
