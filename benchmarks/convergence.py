@@ -34,6 +34,8 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROWS = HERE / "convergence"
 PEAK = {"coronal": 15.0, "sagittal": 36.0}
+#: Rows of the resolved CSF layer (its 3 mm in 0.75 mm rows, the slab's 8-row size).
+RESOLVED_ROWS = 4
 #: The metrics a row keeps and the limit table extrapolates.
 METRICS = ("cmps95", "csdm15", "cmpsr95", "peak_mps95")
 
@@ -70,7 +72,7 @@ def _config(mesh: str, element: str, res: float, variant: str, axis: str, cap: b
     config["head"]["resolution_mm"] = float(res)
     config["head"]["gyral_sulcal_pairs"] = 0
     if mesh == "resolved":
-        config["head"]["csf_layer"] = "resolved"
+        config["head"]["csf_layer_rows"] = RESOLVED_ROWS
     config["variants"]["names"] = [variant]
     config["loading"]["axes"] = [axis]
     config["loading"]["cycles"] = 1
@@ -155,7 +157,8 @@ def _run_one(run_study, rows: Path, scratch: Path, name: str, key: tuple, args) 
     wall = time.perf_counter() - t0
     row = {
         "mesh": mesh, "element": element, "resolution_mm": res, "variant": variant,
-        "axis": axis, "peak_rad_s": PEAK[axis], "duration_ms": 215.0, "precision": "float32",
+        "axis": axis, "peak_rad_s": PEAK[axis],
+        "csf_layer_rows": RESOLVED_ROWS if mesh == "resolved" else 0, "duration_ms": 215.0, "precision": "float32",
         **study_metrics(scratch / name),
         "wall_s": round(wall, 1), "commit": _commit(), "cpu_model": cpu_model(),
         "beside": args.beside, "load_average": [round(load0, 2), round(os.getloadavg()[0], 2)],

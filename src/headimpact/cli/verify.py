@@ -36,6 +36,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="torsion-sphere: interface nodes moved onto the smooth spheres (default: voxels)",
     )
     parser.add_argument(
+        "--csf-rows",
+        type=int,
+        default=0,
+        metavar="N",
+        help="resolve the CSF layer in N rows across its thickness (0: voxels; 6-8 for 5 %%)",
+    )
+    parser.add_argument(
         "--precision", choices=("float32", "float64"), default="float32", help="solver precision"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -73,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     if args.smooth and args.name != "torsion-sphere":
         raise ParameterError("--smooth", True, "only with torsion-sphere (the slab is flat)")
     h = args.resolution * 1e-3
-    body = make_body(args.name, h, smooth=args.smooth)
+    body = make_body(args.name, h, smooth=args.smooth, csf_rows=args.csf_rows)
     prepare_output(args.out)
     bar, update = _progress(not args.quiet)
     if bar is not None:

@@ -8,6 +8,7 @@ from headimpact.geometry._gyral import (
     sample_gyral_sulcal_pairs,
 )
 from headimpact.geometry._hexmesh import HexMesh
+from headimpact.geometry._layer import LayerReport, resolve_layer, shell_within
 from headimpact.geometry._labels import (
     BUILTIN_HEAD,
     LabelMapping,
@@ -44,6 +45,9 @@ __all__ = [
     "region_id",
     "voxels_to_mesh",
     "sphere_phantom",
+    "resolve_layer",
+    "shell_within",
+    "LayerReport",
     "build_head",
     "HeadModel",
     "region_table",

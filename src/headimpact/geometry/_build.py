@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +17,7 @@ from headimpact.geometry._gyral import (
     sample_gyral_sulcal_pairs,
 )
 from headimpact.geometry._hexmesh import HexMesh
+from headimpact.geometry._layer import resolve_layer, shell_within
 from headimpact.geometry._labels import LabelMapping, load_mapping, load_segmentation
 from headimpact.geometry._resample import map_segmentation, resample, target_grid
 from headimpact.geometry._voxelmesh import voxels_to_mesh
@@ -26,6 +27,8 @@ __all__ = ["HeadModel", "build_head", "region_table", "MAX_RESOLUTION_MM"]
 
 #: Largest element size accepted (the model is meant for 1–6 mm).
 MAX_RESOLUTION_MM = 10.0
+#: Most rows of a resolved CSF layer.
+MAX_CSF_ROWS = 32
 
 _DENSITY_HINT = (
     "pass densities=region_densities(materials) with the region -> material mapping the "
@@ -139,6 +142,23 @@ def _centre_of_mass(region: np.ndarray, corner_affine: np.ndarray, rho: np.ndarr
     return corner_affine[:3, :3] @ c + corner_affine[:3, 3]
 
 
+def _resolve_csf(mesh: HexMesh, pairs: GyralSulcalPairs, t: Thickness, h: float, rows: int):
+    """The subarachnoid CSF within ``t.csf_mm`` of the dura as ``rows`` extruded rows ``t.csf_mm`` thick.
+
+    The layer is the CSF within ``t.voxels("csf_mm", h)`` node-sharing steps of the
+    dura and skull (the shell the derivation grew outside the closed brain); CSF
+    deeper in (sulci, fissures) stays as voxels. The dura folds into the rigid
+    skull (:func:`~headimpact.geometry._layer.resolve_layer`). Pair indices follow
+    the kept elements.
+    """
+    csf = mesh.region == REGION_ID["csf"]
+    outer = np.isin(mesh.region, [REGION_ID["dura"], REGION_ID["skull"]])
+    layer = shell_within(mesh, csf, outer, t.voxels("csf_mm", h))
+    resolved, report, new_index = resolve_layer(mesh, layer, t.csf_mm * 1e-3, rows)
+    pairs = replace(pairs, gyral=new_index[pairs.gyral], sulcal=new_index[pairs.sulcal])
+    return resolved, pairs, report
+
+
 def build_head(
     segmentation: str | Path | object | None = None,
     resolution_mm: float = 4.0,
@@ -153,6 +173,7 @@ def build_head(
     skull_mm: float = 3.0,
     membrane_growth_mm: float = 10.0,
     foramen_margin_mm: float = 2.0,
+    csf_rows: int = 0,
 ) -> HeadModel:
     """Build the 14-region voxel hexahedral head model (SPEC §3).
 
@@ -178,6 +199,12 @@ def build_head(
     csf_mm, closing_mm, dura_mm, skull_mm, membrane_growth_mm, foramen_margin_mm : float
         Sizes of the derived structures in mm (see :class:`Thickness`); each
         becomes at least one voxel.
+    csf_rows : int
+        0 (default): the subarachnoid CSF as voxels (one voxel, h thick, at
+        h >= csf_mm). N > 0: the CSF shell replaced by N rows ``csf_mm`` thick
+        extruded from the brain's surface, the dura folded into the rigid skull
+        (:func:`headimpact.geometry.resolve_layer`; ``parameters["csf_layer"]``
+        says what it did).
 
     Returns
     -------
@@ -210,6 +237,11 @@ def build_head(
             "the model is meant for 1-6 mm elements",
         )
     rho = _density_table(densities)
+    if int(csf_rows) != csf_rows or not 0 <= csf_rows <= MAX_CSF_ROWS:
+        raise ParameterError(
+            "csf_rows", csf_rows, f"an integer 0-{MAX_CSF_ROWS}",
+            "0 keeps the CSF as voxels; 4-8 rows resolve its shear wave (benchmarks/NOTES.md)",
+        )  # fmt: skip
     if int(n_pairs) != n_pairs or n_pairs < 1:
         raise ParameterError("n_pairs", n_pairs, "an integer >= 1")
     t = Thickness(csf_mm, closing_mm, dura_mm, skull_mm, membrane_growth_mm, foramen_margin_mm)
@@ -240,6 +272,9 @@ def build_head(
     index = np.full(region.shape, -1, dtype=np.int64)
     index[tuple(mesh.cell_data["ijk"].T)] = np.arange(mesh.n_elements)
     pairs = sample_gyral_sulcal_pairs(region, hemi, gs, index, h, n_pairs, seed)
+    layer = None
+    if csf_rows:
+        mesh, pairs, layer = _resolve_csf(mesh, pairs, t, h, csf_rows)
     parameters = {
         "resolution_mm": h,
         "seed": seed,
@@ -249,6 +284,9 @@ def build_head(
         "densities_kg_m3": {r.name: float(rho[r.id]) for r in REGIONS if r.name != "skull"},
     }
     parameters.update(vars(t))
+    parameters["csf_rows"] = int(csf_rows)
+    if layer is not None:
+        parameters["csf_layer"] = layer.as_dict()
     return HeadModel(
         mesh, pairs, h, seg.source, unknown, report, parameters, to_head, to_head @ seg.affine
     )

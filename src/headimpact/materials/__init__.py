@@ -17,7 +17,12 @@ from headimpact.materials._base import (
     Material,
     kinematics,
 )
-from headimpact.materials._capping import CappedMaterial, auto_wave_speed_cap, cap_wave_speed
+from headimpact.materials._capping import (
+    CappedMaterial,
+    auto_wave_speed_cap,
+    cap_layer,
+    cap_wave_speed,
+)
 from headimpact.materials._driver import (
     MODES,
     DriveResult,
@@ -50,6 +55,7 @@ __all__ = [
     "DISSIPATION_KINDS",
     "CappedMaterial",
     "cap_wave_speed",
+    "cap_layer",
     "auto_wave_speed_cap",
     "kinematics",
     "NeoHooke",

@@ -21,7 +21,7 @@ from typing import Any
 
 from headimpact.errors import ParameterError
 
-__all__ = ["NEARLY_INCOMPRESSIBLE_K_OVER_MU", "MIN_CAPPED_K_OVER_MU", "CappedMaterial",
+__all__ = ["NEARLY_INCOMPRESSIBLE_K_OVER_MU", "MIN_CAPPED_K_OVER_MU", "CappedMaterial", "cap_layer",
            "cap_wave_speed", "auto_wave_speed_cap"]  # fmt: skip
 
 #: K/μ above which a material counts as nearly incompressible (ν > 0.49) and may be capped.
@@ -154,3 +154,24 @@ def cap_wave_speed(
             capped=new is not m,
         )
     return capped, report
+
+
+def cap_layer(
+    materials: Mapping[Any, Any], region: Any, row: float, element: float, speed: float
+) -> tuple[dict[Any, Any], CappedMaterial]:
+    r"""Cap ``region``'s dilatational speed so its rows ``row`` thick keep the step of ``element``.
+
+    A layer resolved in rows thinner than the elements around it (the CSF of
+    :func:`headimpact.geometry.resolve_layer`) would set the explicit step by its
+    rows. Its bulk modulus is lowered until its step equals that of an element
+    ``element`` thick with dilatational speed ``speed``:
+
+    .. math:: c_{layer} \le c\,\frac{\text{row}}{\text{element}}
+
+    (:func:`cap_wave_speed` on that one region: it stays nearly incompressible,
+    K/μ ≥ :data:`MIN_CAPPED_K_OVER_MU`). Returns (materials, what was done).
+    """
+    if not (row > 0 and element > 0):
+        raise ParameterError("row", row, "layer row and element sizes > 0 m")
+    capped, report = cap_wave_speed({region: materials[region]}, speed * row / element)
+    return {**materials, region: capped[region]}, report[region]

@@ -94,6 +94,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
             "float", 8.0, low=1.0, high=100.0, doc="brain radius of the phantom, mm"
         ),
         "gyral_sulcal_pairs": Key("int", 75, low=0, high=10000, doc="number of pairs sampled"),
+        "csf_layer_rows": Key(
+            "int", 0, low=0, high=32,
+            doc="CSF layer resolved in N rows across its anatomical 3 mm (0: one voxel)",
+        ),  # fmt: skip
         "seed": Key("int", 0, low=0, doc="seed of the gyral-sulcal pair sampling"),
     },
     "variants": {

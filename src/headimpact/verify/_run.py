@@ -20,8 +20,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from headimpact.errors import ParameterError
-from headimpact.geometry import REGION_ID, HexMesh
-from headimpact.materials import load_preset
+from headimpact.geometry import REGION_ID, HexMesh, resolve_layer
+from headimpact.materials import cap_layer, load_preset
 from headimpact.metrics import weighted_percentile
 from headimpact.verify._bodies import (
     BRAIN_REGION,
@@ -77,7 +77,15 @@ def _materials(csf_bulk: float | None):
     return brain, csf
 
 
-def _slab(resolution: float, smooth: bool, lb, lc):
+def _resolved(mesh: HexMesh, rows: int, thickness: float) -> HexMesh:
+    """``mesh`` with its CSF replaced by ``rows`` extruded rows of ``thickness`` (0: as it is)."""
+    if not rows:
+        return mesh
+    csf = mesh.region == REGION_ID["csf"]
+    return resolve_layer(mesh, csf, thickness, rows, outer=("skull",))[0]
+
+
+def _slab(resolution: float, smooth: bool, lb, lc, rows: int = 0):
     """Parameters, mesh, kinematics, sample and exact answer of the shear slab."""
     if smooth:
         raise ParameterError("smooth", smooth, "False for the shear slab (flat layers)")
@@ -88,6 +96,7 @@ def _slab(resolution: float, smooth: bool, lb, lc):
         "pulse_s": 0.015,
     }
     mesh = shear_slab_mesh(resolution, p["brain_half_thickness_m"], p["csf_thickness_m"])
+    mesh = _resolved(mesh, rows, p["csf_thickness_m"])
     kin = HalfSineTranslation(p["peak_velocity_m_s"], p["pulse_s"])
 
     def exact(t_end):
@@ -104,12 +113,13 @@ def _slab(resolution: float, smooth: bool, lb, lc):
     return p, mesh, kin, middle_third(mesh), exact
 
 
-def _sphere(resolution: float, smooth: bool, lb, lc):
+def _sphere(resolution: float, smooth: bool, lb, lc, rows: int = 0):
     """Parameters, mesh, kinematics, sample and exact answer of the torsion sphere."""
     from headimpact.loading import single_axis
 
     p = {"brain_radius_m": 0.07, "csf_thickness_m": 0.01, "peak_rad_s": 15.0, "pulse_s": 0.015}
     mesh = torsion_sphere_mesh(resolution, p["brain_radius_m"], p["csf_thickness_m"], smooth=smooth)
+    mesh = _resolved(mesh, rows, p["csf_thickness_m"])
     kin = single_axis("z", n_cycles=1, peak=p["peak_rad_s"], duration=p["pulse_s"])
 
     def exact(t_end):
@@ -132,6 +142,7 @@ def make_body(
     *,
     smooth: bool = False,
     csf_bulk: float | None = None,
+    csf_rows: int = 0,
 ) -> Body:
     """Build a verification body at voxel size ``resolution`` (m).
 
@@ -145,16 +156,29 @@ def make_body(
     csf_bulk : float, optional
         Replace the CSF bulk modulus (Pa), a diagnostic of the staircase's
         volumetric coupling; the exact answers do not depend on it.
+    csf_rows : int
+        0 (default): the CSF as voxels (⌈thickness / h⌉ rows on the slab). N > 0:
+        the CSF layer resolved across its thickness, N extruded rows from the
+        brain's surface (:func:`headimpact.geometry.resolve_layer`), its bulk
+        modulus capped so that the rows keep the brain's step
+        (:func:`headimpact.materials.cap_layer`) unless ``csf_bulk`` is given.
     """
     if name not in BODIES:
         raise ParameterError(
             "body", name, " or ".join(BODIES), "run `headimpact verify --help` for the bodies"
         )
     brain, csf = _materials(csf_bulk)
-    lb, lc = layer_from_material(brain), layer_from_material(csf)
+    lb, lc = layer_from_material(brain), layer_from_material(csf)  # the exact answer: real K
     materials = {BRAIN_REGION: brain, "csf": csf}  # no skull entry: rigid
     build = _slab if name == "shear-slab" else _sphere
-    p, mesh, kin, sample, exact = build(resolution, smooth, lb, lc)
+    if int(csf_rows) != csf_rows or csf_rows < 0:
+        raise ParameterError("csf_rows", csf_rows, "an integer >= 0 (0: the CSF as voxels)")
+    p, mesh, kin, sample, exact = build(resolution, smooth, lb, lc, int(csf_rows))
+    p["csf_rows"] = int(csf_rows)
+    if csf_rows and csf_bulk is None:  # the layer's rows keep the brain's step, as in a study
+        row = p["csf_thickness_m"] / csf_rows
+        materials = cap_layer(materials, "csf", row, resolution, brain.wave_speed())[0]
+        csf = materials["csf"]
     p["brain_shear_modulus_pa"] = brain.shear_modulus
     p["brain_density_kg_m3"] = brain.density
     p["csf_shear_modulus_pa"] = csf.shear_modulus
@@ -289,11 +313,12 @@ def verify(
     *,
     smooth: bool = False,
     csf_bulk: float | None = None,
+    csf_rows: int = 0,
     dtype="float32",
     sample_interval: float = 1e-3,
     progress: Callable[[float, float], None] | None = None,
 ) -> tuple[Body, FEResult, Comparison]:
     """Build body ``name`` at ``resolution`` (m), run it, and compare with the exact answer."""
-    body = make_body(name, resolution, smooth=smooth, csf_bulk=csf_bulk)
+    body = make_body(name, resolution, smooth=smooth, csf_bulk=csf_bulk, csf_rows=csf_rows)
     fe = run_fe(body, t_end, sample_interval=sample_interval, dtype=dtype, progress=progress)
     return body, fe, compare(fe, body.exact(t_end))

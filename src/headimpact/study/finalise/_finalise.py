@@ -77,9 +77,24 @@ def _measured_records(plan: StudyPlan) -> dict[str, dict]:
 
 
 def voxel_volumes(mesh) -> np.ndarray:
-    """Element volumes without a solver: voxel cubes, rigid skull 0 (as the solver reports)."""
-    size = mesh.voxel_size or 0.0
-    return np.where(np.asarray(mesh.region) == REGION_ID["skull"], 0.0, size**3)
+    """Element volumes without a solver, rigid skull 0 (as the solver reports).
+
+    Voxel cubes h³; any other hexahedron (a resolved CSF layer, smoothed
+    interfaces) by 2 × 2 × 2 Gauss points, exact for a trilinear one.
+    """
+    skull = np.asarray(mesh.region) == REGION_ID["skull"]
+    if mesh.voxel_size:
+        return np.where(skull, 0.0, mesh.voxel_size**3)
+    x = np.asarray(mesh.nodes)[np.asarray(mesh.elements)]  # (e, 8, 3)
+    sign = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
+                     [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], float)  # fmt: skip
+    volume = np.zeros(len(x))
+    g = 1.0 / np.sqrt(3.0)
+    for p in np.array(np.meshgrid([-g, g], [-g, g], [-g, g])).reshape(3, -1).T:
+        dN = sign * np.stack([np.prod(np.where(np.arange(3) == i, 1.0, 1 + sign * p), axis=1)
+                              for i in range(3)], axis=1) / 8.0  # fmt: skip
+        volume += np.linalg.det(np.einsum("ai,eaj->eij", dN, x))
+    return np.where(skull, 0.0, volume)
 
 
 def mesh_info(head) -> dict[str, Any]:

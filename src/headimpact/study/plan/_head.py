@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from headimpact import __version__
+from headimpact.errors import ConfigError
 from headimpact.study._head import HEAD_FILE, Head, mesh_digest, read_head
 
 __all__ = ["build_head_for", "study_head"]
@@ -42,6 +43,12 @@ def build_head_for(head: dict, densities: dict[str, float]) -> Head:
     if head["source"] == "phantom":
         from headimpact.geometry import sphere_phantom
 
+        if head["csf_layer_rows"]:
+            raise ConfigError(
+                f"invalid head.csf_layer_rows = {head['csf_layer_rows']}: the phantom has no "
+                "anatomical CSF layer; use it with source = 'builtin' or 'file', or set 0"
+            )
+
         mesh = sphere_phantom(
             voxel_size=head["resolution_mm"] * 1e-3, brain_radius=head["phantom_radius_mm"] * 1e-3
         )
@@ -60,6 +67,7 @@ def build_head_for(head: dict, densities: dict[str, float]) -> Head:
         densities=densities,
         seed=head["seed"],
         n_pairs=max(head["gyral_sulcal_pairs"], 1),
+        csf_rows=head["csf_layer_rows"],
     )
     p = model.pairs
     pairs = np.stack([np.asarray(p.gyral), np.asarray(p.sulcal)], axis=1).astype(np.int64)
@@ -67,8 +75,10 @@ def build_head_for(head: dict, densities: dict[str, float]) -> Head:
     return Head(
         model.mesh,
         pairs,
-        {"source": model.source, "report": model.report, "unknown_labels": model.unknown_labels},
-    )
+        {"source": model.source, "report": model.report, "unknown_labels": model.unknown_labels,
+         **({"csf_layer": model.parameters["csf_layer"]} if "csf_layer" in model.parameters
+            else {})},
+    )  # fmt: skip
 
 
 def _phantom_pairs(mesh, n: int, seed: int) -> np.ndarray:

@@ -22,6 +22,7 @@ from headimpact.study.plan._cases import loading_cases
 from headimpact.study.plan._head import study_head
 from headimpact.study.plan._impact_log import intact_cases
 from headimpact.study.plan._solver import solver_options
+from headimpact.study.plan._layer import layer_variants
 from headimpact.study.plan._variants import head_densities, study_variants
 
 __all__ = ["plan_study", "physics_config", "git_revision"]
@@ -51,6 +52,9 @@ def plan_study(config: dict, out: str | Path, *, resume: bool, threads: str,
     densities = head_densities(config, variants)  # variants disagreeing on a density fail
     options = solver_options(config["solver"])
     head, digest, head_expect = study_head(config["head"], out, densities)
+    variants, layer = layer_variants(
+        variants, head.info.get("csf_layer"), config["head"]["resolution_mm"], options
+    )
     common = {
         "solver": options,
         "out": str(out),
@@ -86,6 +90,8 @@ def plan_study(config: dict, out: str | Path, *, resume: bool, threads: str,
         "out_dir": str(out),
         "resumed": bool(resume),
     }
+    if layer:
+        provenance["csf_layer"] = {**head.info["csf_layer"], "materials": layer}
     return StudyPlan(config, out, head, variants, cases, specs, provenance, head_expect)
 
 

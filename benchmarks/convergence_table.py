@@ -1,0 +1,119 @@
+"""The convergence rows (``benchmarks/convergence/*.json``) as NOTES tables, with the limit.
+
+Per (variant, axis, metric) the limit is a Richardson extrapolation from the
+three finest resolutions h1 > h2 > h3 of the reference mesh and element
+(``--reference``, default the resolved CSF with c3d8r, else the voxels): where
+f1, f2, f3 are monotone, the observed order p solves
+
+    (f1 - f2) / (f2 - f3) = (h1^p - h2^p) / (h2^p - h3^p)
+
+and f_inf = f3 - (f2 - f3) h3^p / (h2^p - h3^p). Where the sequence is not
+monotone, or p is outside 0.5-6, the limit is the finest run with the spread of
+the two finest as its bracket. Every row is then given against that limit.
+
+    uv run python benchmarks/convergence.py --table
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+
+METRICS = ("cmps95", "csdm15", "cmpsr95", "peak_mps95")
+ORDER_RANGE = (0.5, 6.0)
+
+
+def _order(h, f) -> float | None:
+    """Observed order p of three monotone values at h1 > h2 > h3, or None."""
+    d1, d2 = f[0] - f[1], f[1] - f[2]
+    if d1 == 0 or d2 == 0 or (d1 > 0) != (d2 > 0):
+        return None
+    ratio = d1 / d2
+
+    def g(p):
+        return (h[0] ** p - h[1] ** p) / (h[1] ** p - h[2] ** p) - ratio
+
+    lo, hi = ORDER_RANGE
+    if g(lo) * g(hi) > 0:
+        return None
+    for _ in range(100):  # bisection: g is monotone in p for h1 > h2 > h3
+        mid = 0.5 * (lo + hi)
+        if g(lo) * g(mid) <= 0:
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
+
+
+def limit(h, f) -> dict:
+    """The extrapolated limit of f(h) from its three finest points (module docstring)."""
+    pts = sorted(zip(h, f), reverse=True)[-3:]
+    h3, f3 = [p[0] for p in pts], [p[1] for p in pts]
+    if len(pts) == 3:
+        p = _order(h3, f3)
+        if p is not None:
+            value = f3[2] - (f3[1] - f3[2]) * h3[2] ** p / (h3[1] ** p - h3[2] ** p)
+            return {"limit": value, "order": p, "method": "richardson",
+                    "bracket": abs(value - f3[2]), "from_mm": h3}  # fmt: skip
+    if len(pts) >= 2:
+        how = "finest (not monotone)" if len(pts) == 3 else "finest of two (spread)"
+        return {"limit": f3[-1], "order": None, "method": how,
+                "bracket": abs(f3[-1] - f3[-2]), "from_mm": h3}  # fmt: skip
+    return {"limit": f3[-1], "order": None, "method": "one resolution", "bracket": math.nan,
+            "from_mm": h3}  # fmt: skip
+
+
+def limits(rows: list[dict], reference: tuple[str, str] | None = None) -> dict:
+    """(variant, axis, metric) -> limit dict, from the reference (mesh, element)'s rows."""
+    by = defaultdict(list)
+    for r in rows:
+        by[(r["mesh"], r["element"], r["variant"], r["axis"])].append(r)
+    out = {}
+    for variant, axis in sorted({(r["variant"], r["axis"]) for r in rows}):
+        refs = [reference] if reference else [("resolved", "c3d8r"), ("voxels", "c3d8r")]
+        for mesh, element in refs:
+            runs = by.get((mesh, element, variant, axis), [])
+            if len(runs) >= 2:
+                break
+        else:
+            continue
+        for m in METRICS:
+            lim = limit([r["resolution_mm"] for r in runs], [r[m] for r in runs])
+            out[(variant, axis, m)] = {**lim, "mesh": mesh, "element": element}
+    return out
+
+
+def table(rows: list[dict], reference: tuple[str, str] | None = None) -> str:
+    """Markdown: per (variant, axis), every row against the limit."""
+    lim = limits(rows, reference)
+    lines = []
+    for variant, axis in sorted({(r["variant"], r["axis"]) for r in rows}):
+        head = lim.get((variant, axis, "cmps95"))
+        src = (f"limit from {head['mesh']} {head['element']} at "
+               f"{'/'.join(f'{h:g}' for h in head['from_mm'])} mm, {head['method']}"
+               + (f", order {head['order']:.2f}" if head["order"] else "")) if head else "no limit"
+        lines += [f"\n**{variant} {axis}** ({src})\n",
+                  "| mesh | element | mm | elements | CMPS95 (Δ limit) | CSDM15 (Δ) | "
+                  "CMPSR95 (Δ) | peak MPS95 (Δ) | steps | solve s | CPU | beside |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        for r in sorted((r for r in rows if (r["variant"], r["axis"]) == (variant, axis)),
+                        key=lambda r: (r["mesh"], r["element"], -r["resolution_mm"])):  # fmt: skip
+            cells = []
+            for m in METRICS:
+                L = lim.get((variant, axis, m))
+                if L is None:
+                    cells.append(f"{r[m]:.4g}")
+                elif m == "csdm15":
+                    cells.append(f"{r[m]:.3f} ({r[m] - L['limit']:+.3f})")
+                else:
+                    cells.append(f"{r[m]:.4g} ({100 * (r[m] / L['limit'] - 1):+.1f} %)")
+            lines.append(f"| {r['mesh']} | {r['element']} | {r['resolution_mm']:g} | "
+                         f"{r['elements']} | " + " | ".join(cells) + f" | {r['steps']} | "
+                         f"{r['solve_s']:.0f} | {r['cpu_model']} | {r['beside'][:40]} |")  # fmt: skip
+        for m in METRICS:
+            L = lim.get((variant, axis, m))
+            if L:
+                order = f"{L['order']:.2f}" if L["order"] else "–"
+                lines.append(f"| limit | {m} | | | {L['limit']:.4g} ± {L['bracket']:.2g} "
+                             f"| order {order} | {L['method']} | | | | | |")  # fmt: skip
+    return "\n".join(lines)

@@ -1,0 +1,356 @@
+r"""A thin layer resolved across its thickness: the voxel CSF shell replaced by extruded rows.
+
+One voxel of CSF between the brain and a rigid skull passes the skull's motion to
+the brain at once: the exact shear slab (brain at 6 mm) reads 0.61 × its peak
+with one CSF element across the layer and 0.99 × with eight (issue #17 §1). The
+layer's own through-thickness dynamics, not the brain's element size, decide the
+accuracy. :func:`resolve_layer` therefore rebuilds the layer from the surface it
+covers:
+
+1. The elements of the layer ``L`` (a mask; e.g. the subarachnoid CSF within
+   the anatomical thickness of the dura) are removed, and so is everything
+   outside them (the ``outer`` regions: dura, skull), which become the rigid
+   boundary.
+2. The faces between the kept inner elements ``I`` and ``L`` form the inner
+   surface S of the layer. Each node a of S gets the offset vector
+   :math:`v_a` that moves every incident face f (unit normal :math:`n_f`, out
+   of I) by the layer thickness t,
+
+   .. math:: v_a = \arg\min_v \sum_{f \ni a} (v\cdot n_f - t)^2
+             \quad(\text{minimum norm}),
+
+   the vertex of the offset surface: exact for the planes of a voxel
+   staircase (t n on a flat face, (t, t) at a step's edge, (t, t, t) at a corner).
+3. Each face of S is extruded along the offsets into ``rows`` hexahedra of
+   thickness t / rows (nodes at a + (k/rows) v_a, k = 1 … rows), shared between
+   neighbouring faces, so the layer is one conforming hexahedral mesh tied to I.
+   The outermost nodes (k = rows) move with the skull; the new elements inherit
+   the region and cell data of the layer voxel each replaces.
+
+So the layer has its anatomical thickness t, whatever the voxel size, and its
+shear wave crosses ``rows`` elements. The outer regions are folded into the rigid
+boundary: the dura (E = 31.5 MPa, 63,000 × the CSF's shear modulus) on a rigid
+skull carries no strain the brain sees, and a node of I that shared a node with
+them keeps moving with the skull. The rows are thin (t / rows), so the layer's
+dilatational wave sets the stable step; the study caps the layer's bulk modulus
+to keep the brain's step (``headimpact.study``, ``[head] csf_layer``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from headimpact.errors import InputError, ParameterError
+from headimpact.geometry._hexmesh import HexMesh
+from headimpact.regions import REGION_ID
+
+__all__ = ["LayerReport", "resolve_layer", "shell_within", "MIN_SCALED_JACOBIAN"]
+
+#: Floor of the extruded elements' scaled Jacobian (the smoothing's floor, ``_smooth.py``).
+MIN_SCALED_JACOBIAN = 0.2
+
+# The six faces of a VTK hexahedron, each ordered so that its right-hand normal points out.
+_FACES = np.array(
+    [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+)
+
+
+@dataclass(frozen=True)
+class LayerReport:
+    """What :func:`resolve_layer` did (for the build report and the tests).
+
+    Attributes
+    ----------
+    replaced, kept, outer : int
+        Layer elements removed; layer elements kept as voxels (where the surface
+        folds tighter than the layer, :func:`_extrusion`); outer-region elements
+        folded into the rigid boundary.
+    faces, elements : int
+        Faces of the layer's inner surface; hexahedra extruded (faces × rows).
+    thickness_m : float
+        Layer thickness t.
+    rows : int
+        Elements through the thickness.
+    min_scaled_jacobian : float
+        Smallest corner scaled Jacobian of the extruded elements (1 = a cuboid).
+    offset_spread : float
+        Largest |v_a · n_f − t| / t over the surface (0 where the offsets are exact).
+    pinned_nodes : int
+        Nodes of the kept elements that now move with the skull (they shared a node
+        with an outer element).
+    """
+
+    replaced: int
+    kept: int
+    outer: int
+    faces: int
+    elements: int
+    thickness_m: float
+    rows: int
+    min_scaled_jacobian: float
+    offset_spread: float
+    pinned_nodes: int
+
+    def as_dict(self) -> dict:
+        """Plain-Python fields (JSON)."""
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+def shell_within(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray, depth: int) -> np.ndarray:
+    """The elements of ``layer`` within ``depth`` node-sharing steps of the ``outer`` elements.
+
+    ``depth = 1``: layer elements that share a node with an outer element; each further
+    step adds the layer elements sharing a node with those. (e,) bool.
+    """
+    if int(depth) != depth or depth < 1:
+        raise ParameterError("depth", depth, "an integer >= 1")
+    reached = np.zeros(mesh.n_nodes, bool)
+    reached[mesh.elements[outer].ravel()] = True
+    shell = np.zeros(mesh.n_elements, bool)
+    for _ in range(int(depth)):
+        grow = layer & ~shell & reached[mesh.elements].any(axis=1)
+        if not grow.any():
+            break
+        shell |= grow
+        reached[mesh.elements[grow].ravel()] = True
+    return shell
+
+
+def _face_pairs(mesh: HexMesh):
+    """Every face two elements share: (faces (f, 4) as the first element orders them, e1, e2)."""
+    faces = mesh.elements[:, _FACES].reshape(-1, 4)
+    owner = np.repeat(np.arange(mesh.n_elements), 6)
+    keys = np.sort(faces, axis=1)
+    order = np.lexsort(keys.T[::-1])
+    k = keys[order]
+    same = np.all(k[1:] == k[:-1], axis=1)
+    i, j = order[:-1][same], order[1:][same]
+    return faces, owner, i, j
+
+
+def _surface(mesh: HexMesh, inner: np.ndarray, layer: np.ndarray, *, owners: bool = False):
+    """Faces of ``inner`` elements that ``layer`` elements share, ordered out of the inner one.
+
+    Returns (faces (f, 4), layer element (f,)) — and the inner element (f,) with ``owners``.
+    """
+    faces, owner, i, j = _face_pairs(mesh)
+    fi, fj = np.concatenate([i, j]), np.concatenate([j, i])  # both orientations
+    hit = inner[owner[fi]] & layer[owner[fj]]
+    fi, fj = fi[hit], fj[hit]
+    if owners:
+        return faces[fi], owner[fj], owner[fi]
+    return faces[fi], owner[fj]
+
+
+def _columns(mesh: HexMesh, faces: np.ndarray, donor: np.ndarray, layer: np.ndarray):
+    """One column of layer nodes per surface node and *sheet* of the layer around it.
+
+    Around a node p, the layer elements that contain p fall into groups joined
+    by faces that contain p. On a voxel staircase two inner voxels may meet at
+    an edge or a corner only, with the layer in the other quadrants: p then has
+    one sheet of layer per group, and each sheet needs its own column (offset)
+    with p as its shared base. Returns (col (f, 4) column of each face corner,
+    base (n_col,) the node each column stands on).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    lay = np.flatnonzero(layer)
+    pd = np.stack([mesh.elements[lay].ravel(), np.repeat(lay, 8)], axis=1)  # (p, d) vertices
+    key = pd[:, 0].astype(np.int64) * mesh.n_elements + pd[:, 1]
+    order = np.argsort(key)
+    key = key[order]
+
+    def vertex(p, d):
+        return order[np.searchsorted(key, p.astype(np.int64) * mesh.n_elements + d)]
+
+    shared, left, owner = _surface(mesh, layer, layer, owners=True)  # faces L elements share
+    a = vertex(shared.ravel(), np.repeat(owner, 4))
+    b = vertex(shared.ravel(), np.repeat(left, 4))
+    graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(len(pd), len(pd)))
+    _, comp = connected_components(graph, directed=False)
+    corner = comp[vertex(faces.ravel(), np.repeat(donor, 4))]
+    cols, col = np.unique(corner, return_inverse=True)
+    base = np.zeros(len(cols), np.int64)
+    base[col] = faces.ravel()
+    return col.reshape(faces.shape), base
+
+
+def _offsets(nodes: np.ndarray, faces: np.ndarray, col: np.ndarray, n_col: int, t: float):
+    """Least-squares offset v of every column (module docstring), and the largest misfit ÷ t."""
+    x = nodes[faces]  # (f, 4, 3)
+    n = np.cross(x[:, 2] - x[:, 0], x[:, 3] - x[:, 1])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    A = np.zeros((n_col, 3, 3))
+    b = np.zeros((n_col, 3))
+    for c in range(4):
+        np.add.at(A, col[:, c], n[:, :, None] * n[:, None, :])
+        np.add.at(b, col[:, c], t * n)
+    w, Q = np.linalg.eigh(A)  # minimum-norm solution: drop the null directions
+    keep = w > 1e-6 * w.max(axis=1, keepdims=True)
+    inv = np.where(keep, 1.0 / np.where(keep, w, 1.0), 0.0)
+    v = np.einsum("pij,pj,pkj,pk->pi", Q, inv, Q, b)
+    misfit = np.abs(np.einsum("fcj,fj->fc", v[col], n) - t).max() / t
+    return v, float(misfit)
+
+
+def _rows(nodes, faces, col, base, v, rows: int) -> np.ndarray:
+    """Coordinates (f · rows, 8, 3) of the extruded elements, row by row."""
+    level = [nodes[faces]] + [(nodes[base] + (k / rows) * v)[col] for k in range(1, rows + 1)]
+    return np.concatenate([np.concatenate([level[k], level[k + 1]], axis=1) for k in range(rows)])
+
+
+def _fit(nodes, faces, col, base, v, rows: int, floor: float = MIN_SCALED_JACOBIAN):
+    """Shorten the columns of every element below ``floor`` (× 0.8, to a sixth at most).
+
+    Where the surface folds tighter than the layer is thick (a pit or groove one
+    voxel wide, t ≥ h/2), the offsets of facing walls meet or cross; such columns
+    are shortened until each extruded element's scaled Jacobian is at least
+    ``floor``, so the layer is locally thinner. Returns (v, faces still below
+    the floor (f,) bool).
+    """
+    scale = np.ones(len(base))
+    for i in range(9):  # 0.8^8 ≈ 0.17
+        sv = scale[:, None] * v
+        bad = (_scaled_jacobian(_rows(nodes, faces, col, base, sv, rows)) < floor)
+        bad = bad.reshape(rows, -1).any(axis=0)
+        if not bad.any() or i == 8:
+            return sv, bad
+        scale[np.unique(col[bad])] *= 0.8
+    raise AssertionError("unreachable")
+
+
+def _extrusion(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray, t: float, rows: int):
+    """Faces, columns and offsets of the layer; voxels where it cannot fold stay voxels.
+
+    A layer voxel whose extruded element stays below the quality floor even with
+    its columns shortened to a sixth (a one-voxel protrusion's tip, a one-voxel protrusion, a pit
+    narrower than the layer is thick) is kept as a voxel of the inner part and
+    the surface is rebuilt around it, until every extruded element passes.
+    Returns (layer, faces, donor, col, base, v, misfit).
+    """
+    layer = layer.copy()
+    for _ in range(20):
+        faces, donor = _surface(mesh, ~layer & ~outer, layer)
+        if len(faces) == 0:
+            raise InputError("the layer shares no face with the elements inside it")
+        col, base = _columns(mesh, faces, donor, layer)
+        v, misfit = _offsets(mesh.nodes, faces, col, len(base), float(t))
+        v, bad = _fit(mesh.nodes, faces, col, base, v, rows)
+        if not bad.any():
+            return layer, faces, donor, col, base, v, misfit
+        layer[donor[bad]] = False
+    raise InputError("the layer could not be extruded with every element above the quality "
+                     f"floor {MIN_SCALED_JACOBIAN} (a surface folded tighter than the layer)")
+
+
+def _untie(mesh: HexMesh, inner: np.ndarray, tie: np.ndarray, outer: np.ndarray, first: int):
+    """Connectivity with the outer elements on copies of the inner nodes they touch at an edge or corner.
+
+    A kept node that an outer element shares only through an edge or a corner
+    (a voxel staircase across a one-voxel CSF) was tied to the dura; once the
+    layer is resolved it lies on the layer's inner surface and must move with the
+    brain. Nodes of a face that a ``tie`` element (an inner element that was not
+    part of the layer, e.g. the foramen on the skull) shares with an outer one stay
+    tied; a layer voxel kept as a voxel (:func:`_extrusion`) is a plug of CSF that
+    moves with the brain around it, not a tie to the skull.
+    Returns (elements, coordinates of the copies numbered from ``first``).
+    """
+    faces, _ = _surface(mesh, tie, outer)
+    tied = np.zeros(mesh.n_nodes, bool)
+    tied[faces.ravel()] = True
+    touched = np.zeros(mesh.n_nodes, bool)
+    touched[mesh.elements[inner].ravel()] = True
+    out_nodes = np.unique(mesh.elements[outer])
+    split = out_nodes[touched[out_nodes] & ~tied[out_nodes]]
+    copy_of = np.full(mesh.n_nodes, -1, np.int64)
+    copy_of[split] = first + np.arange(len(split))
+    elements = mesh.elements.astype(np.int64).copy()
+    sub = elements[outer]
+    elements[outer] = np.where(copy_of[sub] >= 0, copy_of[sub], sub)
+    return elements, mesh.nodes[split]
+
+
+def _scaled_jacobian(x: np.ndarray) -> np.ndarray:
+    """Smallest corner scaled Jacobian of each hexahedron, x (e, 8, 3) in VTK order."""
+    nbr = np.array([[1, 3, 4], [2, 0, 5], [3, 1, 6], [0, 2, 7], [7, 5, 0], [4, 6, 1],
+                    [5, 7, 2], [6, 4, 3]])  # fmt: skip
+    e = x[:, nbr] - x[:, :, None, :]  # (e, 8, 3, 3)
+    e /= np.maximum(np.linalg.norm(e, axis=3, keepdims=True), 1e-300)
+    return np.linalg.det(e).min(axis=1)
+
+
+def resolve_layer(
+    mesh: HexMesh,
+    layer: np.ndarray,
+    thickness: float,
+    rows: int,
+    outer: tuple[str, ...] = ("dura", "skull"),
+) -> tuple[HexMesh, LayerReport, np.ndarray]:
+    """Replace the elements ``layer`` by ``rows`` extruded rows of ``thickness`` (module docstring).
+
+    Parameters
+    ----------
+    mesh : HexMesh
+    layer : ndarray of bool, shape (n_elements,)
+        The layer's elements (e.g. :func:`shell_within` of the CSF).
+    thickness : float
+        Layer thickness t in m (its anatomical thickness, not the voxel size).
+    rows : int
+        Elements through the thickness, >= 1.
+    outer : tuple of str
+        Regions outside the layer; folded into the rigid skull (their elements
+        become ``skull``, all their nodes move with it).
+
+    Returns
+    -------
+    (HexMesh, LayerReport, index)
+        Kept elements first, in their order, then the extruded ones face by face,
+        row by row; ``voxel_size`` None. ``index`` (n_elements,): each old
+        element's index in the new mesh, -1 where it was replaced.
+    """
+    layer = np.asarray(layer, bool)
+    if layer.shape != (mesh.n_elements,):
+        raise InputError(f"layer must be a mask of the {mesh.n_elements} elements")
+    if not (np.isfinite(thickness) and thickness > 0):
+        raise ParameterError("thickness", thickness, "a layer thickness > 0 m")
+    if int(rows) != rows or rows < 1:
+        raise ParameterError("rows", rows, "an integer >= 1", "elements through the layer")
+    rows = int(rows)
+    is_outer = np.isin(mesh.region, [REGION_ID[r] for r in outer]) & ~layer
+    given = layer
+    layer, faces, donor, local, surf, v, misfit = _extrusion(mesh, layer, is_outer, thickness, rows)
+    inner = ~layer & ~is_outer
+    n0 = mesh.n_nodes
+    # node of column p at level k (1..rows): n0 + (k-1) * len(surf) + p
+    new_nodes = np.concatenate([mesh.nodes[surf] + (k / rows) * v for k in range(1, rows + 1)])
+    level = [faces] + [n0 + (k - 1) * len(surf) + local for k in range(1, rows + 1)]
+    new_el = np.concatenate([np.concatenate([level[k], level[k + 1]], axis=1)
+                             for k in range(rows)])  # fmt: skip
+    new_donor = np.tile(donor, rows)
+    keep = ~layer
+    region = np.concatenate([np.where(is_outer, REGION_ID["skull"], mesh.region)[keep],
+                             mesh.region[new_donor]])  # fmt: skip
+    old, copies = _untie(mesh, inner, inner & ~given, is_outer, n0 + rows * len(surf))
+    elements = np.concatenate([old[keep], new_el]).astype(np.int32)
+    nodes = np.concatenate([mesh.nodes, new_nodes, copies])
+    used = np.zeros(len(nodes), bool)
+    used[elements.ravel()] = True
+    remap = np.cumsum(used) - 1
+    skull = np.zeros(len(nodes), bool)
+    skull[elements[region == REGION_ID["skull"]].ravel()] = True
+    skull[n0 + (rows - 1) * len(surf):] = True
+    pinned = int(np.count_nonzero(skull[np.unique(old[inner])]))
+    cell = {k: np.concatenate([np.asarray(a)[keep], np.asarray(a)[new_donor]])
+            for k, a in mesh.cell_data.items()}  # fmt: skip
+    out = HexMesh(nodes=nodes[used], elements=remap[elements].astype(np.int32), region=region,
+                  skull_nodes=skull[used], voxel_size=None, cell_data=cell,
+                  image_to_head=mesh.image_to_head)  # fmt: skip
+    sj = _scaled_jacobian(nodes[new_el])
+    report = LayerReport(int(layer.sum()), int(given.sum() - layer.sum()), int(is_outer.sum()),
+                         len(faces), len(new_el), float(thickness), rows, float(sj.min()),
+                         misfit, pinned)  # fmt: skip
+    index = np.where(keep, np.cumsum(keep) - 1, -1)
+    return out, report, index

@@ -1,0 +1,64 @@
+"""The resolved CSF layer against the exact shear slab, and in a study (issue #17 §1)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from headimpact.verify import make_body, run_fe, verify
+
+
+def test_resolved_layer_keeps_the_brain_at_rest_until_the_shear_front_arrives():
+    """Slab, brain at 6 mm, first 5 ms (float32): the CSF shear wave (0.69 m/s) needs
+    8.7 ms to cross its 6 mm, so the exact brain is at rest. One voxel of CSF passes
+    the plates' motion on at once (measured MPS95 2.6e-4 at 5 ms, issue #17 §1); six
+    rows keep it below 2e-5 (measured in the issue with 8 rows: 3.6e-7)."""
+    body = make_body("shear-slab", 0.006, csf_rows=6)
+    fe = run_fe(body, 0.005, sample_interval=0.001)
+    assert 0 < fe.mps95[-1] < 2e-5
+
+
+def test_resolved_layer_is_capped_to_the_brains_step():
+    """The rows are 1 mm thick, the brain 6 mm: the CSF's K is lowered to keep the step."""
+    voxels = make_body("shear-slab", 0.006)
+    rows = make_body("shear-slab", 0.006, csf_rows=6)
+    brain, csf = rows.materials["white_matter"], rows.materials["csf"]
+    np.testing.assert_allclose(csf.wave_speed(), brain.wave_speed() / 6, rtol=1e-9)
+    assert csf.bulk_modulus > 100 * csf.shear_modulus  # still nearly incompressible
+    assert csf.shear_modulus == voxels.materials["csf"].shear_modulus
+    assert rows.parameters["csf_bulk_modulus_pa"] == csf.bulk_modulus
+
+
+@pytest.mark.slow
+def test_slab_with_a_resolved_csf_within_5_percent_at_a_6mm_brain():
+    """215 ms, float32 (benchmarks/NOTES.md, "The CSF layer resolved"): 8 rows give peak
+    MPS95 0.995 × exact and RMS 4.0 % of the peak (voxels: 0.61 × and 21.9 %)."""
+    _, _, c = verify("shear-slab", 0.006, csf_rows=8)
+    s = c.summary
+    assert abs(s["peak_ratio_fe_over_exact"] - 1) < 0.05
+    assert s["rms_difference_over_exact_peak"] < 0.05
+
+
+def test_study_on_the_head_with_a_resolved_csf_layer(tmp_path):
+    """A short cycle on the 10 mm built-in head, float32, with the CSF in 3 rows: the
+    provenance says what the layer is and how the CSF was capped; the metrics are finite."""
+    from headimpact.study import load_config, run_study
+
+    config = load_config("paper-single-axis")
+    config["head"].update(resolution_mm=10.0, gyral_sulcal_pairs=5, csf_layer_rows=3)
+    config["variants"]["names"] = ["he"]
+    config["loading"].update(axes=["coronal"], cycles=1, pulse_ms=2.0, rest_ms=1.0)
+    for key in ("vtu", "figures", "report"):
+        config["output"][key] = False
+    run_study(config, tmp_path / "study", progress=False)
+    summary = json.loads((tmp_path / "study" / "summary.json").read_text())
+    layer = summary["provenance"]["csf_layer"]
+    assert layer["rows"] == 3 and layer["thickness_m"] == 0.003
+    capped = layer["materials"]["he"]
+    np.testing.assert_allclose(capped["wave_speed"], capped["reference_speed_m_s"] * 0.1, rtol=1e-6)
+    assert capped["bulk_modulus"] < capped["original_bulk_modulus"]
+    (run,) = summary["runs"]
+    assert run["moduli"]["csf"]["bulk_modulus"] == pytest.approx(capped["bulk_modulus"])
+    assert np.isfinite(summary["histories"][0]["mps95"]).all()
