@@ -33,6 +33,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 ROWS = HERE / "convergence"
+PACKAGE_TABLE = HERE.parent / "src" / "headimpact" / "metrics" / "data" / "discretization.toml"
 PEAK = {"coronal": 15.0, "sagittal": 36.0}
 #: Rows of the resolved CSF layer (its 3 mm in 0.75 mm rows, the slab's 8-row size).
 RESOLVED_ROWS = 4
@@ -56,6 +57,8 @@ def _parse(argv):
                    help="what else ran on the machine (recorded in each row)")  # fmt: skip
     p.add_argument("--table", action="store_true", help="print the NOTES tables and the limit")
     p.add_argument("--dry-run", action="store_true", help="list the runs that are missing")
+    p.add_argument("--package", action="store_true",
+                   help="write the error table the product ships (metrics/data/discretization.toml)")
     return p.parse_args(argv)
 
 
@@ -180,10 +183,15 @@ def read_rows(rows: Path) -> list[dict]:
 
 def main(argv=None) -> int:
     args = _parse(argv)
-    if args.table:
-        from convergence_table import table  # benchmarks/convergence_table.py
+    if args.table or args.package:
+        from convergence_table import package_table, table  # benchmarks/convergence_table.py
 
-        print(table(read_rows(Path(args.rows))))
+        rows = read_rows(Path(args.rows))
+        if args.package:
+            PACKAGE_TABLE.write_text(package_table(rows))
+            print(f"wrote {PACKAGE_TABLE}")
+        else:
+            print(table(rows))
         return 0
     run(args)
     return 0

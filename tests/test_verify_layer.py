@@ -50,7 +50,7 @@ def test_study_on_the_head_with_a_resolved_csf_layer(tmp_path):
     config["head"].update(resolution_mm=10.0, gyral_sulcal_pairs=5, csf_layer_rows=3)
     config["variants"]["names"] = ["he"]
     config["loading"].update(axes=["coronal"], cycles=1, pulse_ms=2.0, rest_ms=1.0)
-    for key in ("vtu", "figures", "report"):
+    for key in ("vtu", "figures"):
         config["output"][key] = False
     run_study(config, tmp_path / "study", progress=False)
     summary = json.loads((tmp_path / "study" / "summary.json").read_text())
@@ -62,3 +62,8 @@ def test_study_on_the_head_with_a_resolved_csf_layer(tmp_path):
     (run,) = summary["runs"]
     assert run["moduli"]["csf"]["bulk_modulus"] == pytest.approx(capped["bulk_modulus"])
     assert np.isfinite(summary["histories"][0]["mps95"]).all()
+    # a 3 ms cycle at 10 mm is outside the discretization table, and the report says so
+    bars = summary["discretization"]["entries"]
+    assert len(bars) == 4 and all("outside the table" in b["text"] for b in bars)
+    report = (tmp_path / "study" / "report.html").read_text()
+    assert "Discretization error" in report and "outside the table" in report

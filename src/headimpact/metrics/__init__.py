@@ -10,6 +10,7 @@ constants live in ``metrics/data/*.toml`` with their sources and confidence.
 """
 
 from headimpact.metrics._cora import CoraResult, cora, cora_parameters, iso_rating
+from headimpact.metrics._discretization import ErrorBar, discretization_table, error_bars
 from headimpact.metrics._kinematic import (
     bric,
     cycle_peaks,
@@ -58,6 +59,9 @@ from headimpact.metrics._volume import (
 )
 
 __all__ = [
+    "ErrorBar",
+    "error_bars",
+    "discretization_table",
     # strain and strain rate
     "COMPONENTS",
     "left_cauchy_green",

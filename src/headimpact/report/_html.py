@@ -262,6 +262,17 @@ def _population_section(results, figures) -> list[str]:
     return parts
 
 
+def _discretization_section(results) -> list[str]:
+    """How far each cycle-1 paper metric is expected to be from the mesh-converged answer."""
+    d = results.discretization
+    if not d:
+        return []
+    items = "".join(f"<li>{html.escape(e['variant'])} {html.escape(e['case'])}: "
+                    f"{html.escape(e['text'])}</li>" for e in d["entries"])  # fmt: skip
+    return ["<h2>Discretization error (against the mesh-converged limit)</h2>",
+            f"<p>{html.escape(d['statement'])}</p>", f"<ul>{items}</ul>"]  # fmt: skip
+
+
 def write_report(results, out: str | Path, figures: list[Path] | None = None) -> Path:
     """Write ``report.html`` into ``out`` and return its path.
 
@@ -295,6 +306,7 @@ def write_report(results, out: str | Path, figures: list[Path] | None = None) ->
         parts.append("<h2>Warnings</h2>")
         parts.extend(f"<div class='warn'>{html.escape(w)}</div>" for w in results.warnings)
     parts += ["<h2>Model and run</h2>", _kv(_model_summary(results))]
+    parts += _discretization_section(results)
     if results.impacts:
         parts += _population_section(results, figures or [])
         figures = [f for f in figures or [] if not Path(f).stem.startswith("population_")]

@@ -53,6 +53,7 @@ def finalise(plan: StudyPlan, records: list, wall0: float, executor,
     if records:
         prov["records"] = records
     analyse(results, plan)
+    results.discretization = _error_bars(results)
     if backup is not None and not results.complete:
         results.warnings.append(
             f"This study replaced (--force) the one that was in {plan.out}: it did not "
@@ -60,6 +61,20 @@ def finalise(plan: StudyPlan, records: list, wall0: float, executor,
         )
     write_all(results, plan.out, plan.head)
     return results
+
+
+def _error_bars(results: StudyResults) -> dict:
+    """Each cycle-1 paper metric against the shipped convergence table (built-in head only)."""
+    from headimpact.metrics import error_bars
+
+    c = results.config
+    rows = int(c["head"].get("csf_layer_rows", 0))
+    if c["head"]["source"] == "phantom":
+        return {}
+    return error_bars(results.cycles, builtin=c["head"]["source"] == "builtin",
+                      mesh="resolved" if rows else "voxels", rows=rows,
+                      element=c["solver"]["element"], resolution_mm=c["head"]["resolution_mm"],
+                      loading=c["loading"])  # fmt: skip
 
 
 def _measured_records(plan: StudyPlan) -> dict[str, dict]:

@@ -104,6 +104,9 @@ class StudyResults:
         (:data:`IMPACT_COLUMNS`, :data:`ATHLETE_COLUMNS`; extra log columns appended).
     population : dict
         Impact-log studies: the recovery law per variant and other report facts.
+    discretization : dict
+        The expected discretization error of cycle 1's paper metrics
+        (:func:`headimpact.metrics.error_bars`: statement, source, entries).
     strain_rate : list of dict
         CMPSR95 and CSRDM40/50 of cycle 1 and the last cycle per run.
     validation : dict
@@ -132,6 +135,7 @@ class StudyResults:
     impacts: list[dict] = field(default_factory=list)
     athletes: list[dict] = field(default_factory=list)
     population: dict[str, Any] = field(default_factory=dict)
+    discretization: dict[str, Any] = field(default_factory=dict)
 
     @property
     def complete(self) -> bool:
@@ -237,6 +241,7 @@ class StudyResults:
                 for r in self.runs
             ],
             "warnings": self.warnings,
+            "discretization": self.discretization,
             "risk_curves": self.risk_curves,
             "cycles": self.cycles,
             "regions": self.regions,
@@ -290,6 +295,7 @@ class StudyResults:
             impacts=doc.get("impacts", []),
             athletes=doc.get("athletes", []),
             population=doc.get("population", {}),
+            discretization=doc.get("discretization", {}),
         )
         with np.load(out / "fields" / "cycle_fields.npz") as data:
             arrays = {k: data[k] for k in data.files}

@@ -1,0 +1,161 @@
+r"""The expected discretization error of a run's paper metrics, from the shipped convergence table.
+
+What a run reports depends on its mesh: CMPS95 of the built-in head moves by
+7–30 % between 10 and 4 mm (``benchmarks/NOTES.md``, "Converged answers"). The
+table ``metrics/data/discretization.toml`` holds, per (mesh, element, brain
+resolution, variant, axis), each paper metric's deviation from its limit: a
+Richardson extrapolation over the three finest resolutions where they are
+monotone, else the finest run with the spread of the two finest as the bracket
+(``benchmarks/convergence_table.py``). :func:`error_bars` gives a run's cycle-1
+metrics that deviation, e.g. "CMPS95 0.261: at 6 mm c3d8r (voxel CSF), −7.0 %
+± 7.0 % from the limit", and says plainly when a run is outside the table
+(another resolution, element, loading or head).
+
+Relative deviations (value / limit − 1) for CMPS95, CMPSR95 and peak MPS95;
+absolute (value − limit) for CSDM15, a volume fraction.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+
+__all__ = ["ErrorBar", "error_bars", "discretization_table", "PAPER_METRICS", "TABLE_LOADING"]
+
+#: cycles.csv column -> (table metric, display name).
+PAPER_METRICS = {
+    "cmps95": ("cmps95", "CMPS95"),
+    "csdm15": ("csdm15", "CSDM15"),
+    "cmpsr95": ("cmpsr95", "CMPSR95"),
+    "mps95_peak": ("peak_mps95", "MPS95 peak"),
+}
+#: The loading the table was measured under: axis -> peak |ω| rad/s, 15 ms half-sine.
+TABLE_LOADING = {"coronal": 15.0, "sagittal": 36.0, "pulse_ms": 15.0}
+
+
+@lru_cache(maxsize=1)
+def discretization_table() -> dict:
+    """The shipped table: ``meta`` and ``row`` (a list of dicts)."""
+    text = resources.files("headimpact.metrics").joinpath("data/discretization.toml").read_text()
+    return tomllib.loads(text)
+
+
+@dataclass(frozen=True)
+class ErrorBar:
+    """One metric of one run against the table.
+
+    Attributes
+    ----------
+    variant, case, metric : str
+        ``metric`` a :data:`PAPER_METRICS` key.
+    value : float
+        The run's cycle-1 value.
+    deviation, bracket : float or None
+        Expected deviation from the limit and its uncertainty (fraction, or absolute
+        for CSDM15); None outside the table.
+    text : str
+        One sentence for the report.
+    """
+
+    variant: str
+    case: str
+    metric: str
+    value: float
+    deviation: float | None
+    bracket: float | None
+    text: str
+
+    def as_dict(self) -> dict:
+        """Plain-Python fields (JSON)."""
+        return dict(self.__dict__)
+
+
+def _mesh_words(mesh: str, rows: int) -> str:
+    return "voxel CSF" if mesh == "voxels" else f"CSF resolved in {rows} rows"
+
+
+def _find(mesh, element, res, variant, axis, metric):
+    for row in discretization_table()["row"]:
+        if (row["mesh"], row["element"], row["variant"], row["axis"], row["metric"]) == (
+            mesh, element, variant, axis, metric
+        ) and abs(row["resolution_mm"] - res) < 1e-9:  # fmt: skip
+            return row
+    return None
+
+
+def _bar(variant, case, key, value, where, found) -> ErrorBar:
+    name = PAPER_METRICS[key][1]
+    shown = f"{value:.3f}" if key == "csdm15" else f"{value:.4g}"
+    if found is None:
+        return ErrorBar(variant, case, key, value, None, None,
+                        f"{name} {shown}: outside the table ({where})")  # fmt: skip
+    dev, br = found["deviation"], found["bracket"]
+    amount = (f"{dev:+.3f} ± {br:.3f}" if found["absolute"]
+              else f"{100 * dev:+.1f} % ± {100 * br:.1f} %")  # fmt: skip
+    text = (f"{name} {shown}: {where}, {amount} from the limit "
+            f"({found['method']}, {found['limit_from']})")  # fmt: skip
+    return ErrorBar(variant, case, key, value, dev, br, text)
+
+
+def error_bars(cycles: list[dict], *, builtin: bool, mesh: str, rows: int, element: str,
+               resolution_mm: float, loading: dict) -> dict:  # fmt: skip
+    """The expected discretization error of every run's cycle-1 paper metrics.
+
+    Parameters
+    ----------
+    cycles : list of dict
+        cycles.csv rows (``variant``, ``case``, ``cycle`` and the metrics).
+    builtin : bool
+        The run is on the built-in head (the table was measured on it).
+    mesh, rows : str, int
+        ``"voxels"`` (rows 0) or ``"resolved"`` with the CSF layer's rows.
+    element : str
+    resolution_mm : float
+    loading : dict
+        The study's ``[loading]`` section (type, pulse_ms, peak_rad_s).
+
+    Returns
+    -------
+    dict
+        ``statement`` (one paragraph), ``source``, ``entries`` (:class:`ErrorBar` dicts).
+    """
+    meta = discretization_table()["meta"]
+    kind = mesh if mesh == "voxels" else ("resolved" if rows == 4 else f"resolved-{rows}")
+    where = f"at {resolution_mm:g} mm {element} ({_mesh_words(mesh, rows)})"
+    peaks = dict(zip(("coronal", "sagittal", "axial"), loading.get("peak_rad_s", [])))
+    entries = []
+    for row in cycles:
+        if int(row["cycle"]) != 1:
+            continue
+        case = row["case"]
+        same = (loading.get("type") == "single-axis" and case in ("coronal", "sagittal")
+                and abs(loading.get("pulse_ms", 0) - TABLE_LOADING["pulse_ms"]) < 1e-9
+                and abs(peaks.get(case, 0) - TABLE_LOADING.get(case, -1)) < 1e-9)  # fmt: skip
+        for key, (metric, _) in PAPER_METRICS.items():
+            found = (_find(kind, element, resolution_mm, row["variant"], case, metric)
+                     if builtin and same else None)  # fmt: skip
+            why = where
+            if not builtin:
+                why = "the table was measured on the built-in head, not this segmentation"
+            elif not same:
+                why = (f"{where}; the table was measured for single coronal (15 rad/s) and "
+                       "sagittal (36 rad/s) 15 ms pulses")  # fmt: skip
+            elif found is None:
+                why = f"{where} was not measured"
+            entries.append(_bar(row["variant"], case, key, float(row[key]), why, found))
+    measured = sorted({(r["resolution_mm"], r["element"], r["mesh"])
+                       for r in discretization_table()["row"]})  # fmt: skip
+    listing = ", ".join(f"{h:g} mm {e} ({m})" for h, e, m in measured)
+    statement = (
+        "Expected discretization error of the first cycle's paper metrics: how far this "
+        "mesh, element and resolution put each metric from the value the model converges to "
+        f"as the mesh is refined, measured on the built-in head (one cycle, float32, "
+        f"wave-speed cap 'auto'; {meta['source']}). Measured for: {listing}. Later cycles "
+        "and other loadings are not covered."
+    )
+    if not builtin:
+        statement += " This run uses its own segmentation: the table does not apply to it."
+    return {"statement": statement, "source": meta["source"],
+            "entries": [e.as_dict() for e in entries]}  # fmt: skip

@@ -1,0 +1,61 @@
+"""The expected discretization error of a run's paper metrics (issue #17 §3)."""
+
+from __future__ import annotations
+
+import pytest
+
+from headimpact.metrics import discretization_table, error_bars
+
+LOADING = {"type": "single-axis", "pulse_ms": 15.0, "peak_rad_s": [15.0, 36.0, 19.8]}
+
+
+def _cycles(**values):
+    row = {"variant": "he", "case": "coronal", "cycle": 1, "cmps95": 0.2612, "csdm15": 0.355,
+           "cmpsr95": 96.3, "mps95_peak": 0.1827}  # fmt: skip
+    row.update(values)
+    return [row, {**row, "cycle": 2}]
+
+
+def _row(mesh, element, res, variant, axis, metric):
+    (row,) = [r for r in discretization_table()["row"] if (r["mesh"], r["element"],
+              r["resolution_mm"], r["variant"], r["axis"], r["metric"]) == (
+              mesh, element, res, variant, axis, metric)]  # fmt: skip
+    return row
+
+
+def test_a_run_in_the_table_gets_its_deviation_and_source():
+    out = error_bars(_cycles(), builtin=True, mesh="voxels", rows=0, element="c3d8r",
+                     resolution_mm=6.0, loading=LOADING)  # fmt: skip
+    entries = {e["metric"]: e for e in out["entries"]}
+    assert set(entries) == {"cmps95", "csdm15", "cmpsr95", "mps95_peak"}  # cycle 1 only
+    ref = _row("voxels", "c3d8r", 6.0, "he", "coronal", "cmps95")
+    assert entries["cmps95"]["deviation"] == pytest.approx(ref["deviation"])
+    assert ref["deviation"] < 0  # 6 mm is below the finer meshes
+    text = entries["cmps95"]["text"]
+    assert text.startswith("CMPS95 0.2612: at 6 mm c3d8r (voxel CSF), ")
+    assert f"{100 * ref['deviation']:+.1f} % ± {100 * ref['bracket']:.1f} %" in text
+    assert "from the limit" in text and ref["limit_from"] in text
+    csdm = _row("voxels", "c3d8r", 6.0, "he", "coronal", "csdm15")
+    assert csdm["absolute"] and f"{csdm['deviation']:+.3f}" in entries["csdm15"]["text"]
+    assert "built-in head" in out["statement"] and "Later cycles" in out["statement"]
+
+
+@pytest.mark.parametrize(
+    "change, words",
+    [
+        ({"resolution_mm": 5.0}, "at 5 mm c3d8r (voxel CSF) was not measured"),
+        ({"element": "hex8-sri"}, "was not measured"),
+        ({"loading": {**LOADING, "pulse_ms": 10.0}}, "the table was measured for single"),
+        ({"builtin": False}, "measured on the built-in head, not this segmentation"),
+        ({"mesh": "resolved", "rows": 7}, "CSF resolved in 7 rows"),
+    ],
+)
+def test_a_run_outside_the_table_is_told_so(change, words):
+    kw = dict(builtin=True, mesh="voxels", rows=0, element="c3d8r", resolution_mm=6.0,
+              loading=LOADING)  # fmt: skip
+    kw.update(change)
+    out = error_bars(_cycles(), **kw)
+    for e in out["entries"]:
+        assert e["deviation"] is None and "outside the table" in e["text"] and words in e["text"]
+    if not kw["builtin"]:
+        assert "does not apply" in out["statement"]
