@@ -282,6 +282,31 @@ def _scaled_jacobian(x: np.ndarray) -> np.ndarray:
     return np.linalg.det(e).min(axis=1)
 
 
+def _assembled(mesh, nodes, elements, region, cell, top: int):
+    """The new mesh (unused nodes dropped) and the skull mask over ``nodes`` (top rows from ``top``)."""
+    used = np.zeros(len(nodes), bool)
+    used[elements.ravel()] = True
+    remap = np.cumsum(used) - 1
+    skull = np.zeros(len(nodes), bool)
+    skull[elements[region == REGION_ID["skull"]].ravel()] = True
+    skull[top:] = True  # the outermost row and the outer elements' copies move with the skull
+    out = HexMesh(nodes=nodes[used], elements=remap[elements].astype(np.int32), region=region,
+                  skull_nodes=skull[used], voxel_size=None, cell_data=cell,
+                  image_to_head=mesh.image_to_head)  # fmt: skip
+    return out, skull
+
+
+def _validated(mesh: HexMesh, layer, thickness, rows) -> tuple[np.ndarray, int]:
+    layer = np.asarray(layer, bool)
+    if layer.shape != (mesh.n_elements,):
+        raise InputError(f"layer must be a mask of the {mesh.n_elements} elements")
+    if not (np.isfinite(thickness) and thickness > 0):
+        raise ParameterError("thickness", thickness, "a layer thickness > 0 m")
+    if int(rows) != rows or rows < 1:
+        raise ParameterError("rows", rows, "an integer >= 1", "elements through the layer")
+    return layer, int(rows)
+
+
 def resolve_layer(
     mesh: HexMesh,
     layer: np.ndarray,
@@ -311,17 +336,9 @@ def resolve_layer(
         row by row; ``voxel_size`` None. ``index`` (n_elements,): each old
         element's index in the new mesh, -1 where it was replaced.
     """
-    layer = np.asarray(layer, bool)
-    if layer.shape != (mesh.n_elements,):
-        raise InputError(f"layer must be a mask of the {mesh.n_elements} elements")
-    if not (np.isfinite(thickness) and thickness > 0):
-        raise ParameterError("thickness", thickness, "a layer thickness > 0 m")
-    if int(rows) != rows or rows < 1:
-        raise ParameterError("rows", rows, "an integer >= 1", "elements through the layer")
-    rows = int(rows)
-    is_outer = np.isin(mesh.region, [REGION_ID[r] for r in outer]) & ~layer
-    given = layer
-    layer, faces, donor, local, surf, v, misfit = _extrusion(mesh, layer, is_outer, thickness, rows)
+    given, rows = _validated(mesh, layer, thickness, rows)
+    is_outer = np.isin(mesh.region, [REGION_ID[r] for r in outer]) & ~given
+    layer, faces, donor, local, surf, v, misfit = _extrusion(mesh, given, is_outer, thickness, rows)
     inner = ~layer & ~is_outer
     n0 = mesh.n_nodes
     # node of column p at level k (1..rows): n0 + (k-1) * len(surf) + p
@@ -336,18 +353,10 @@ def resolve_layer(
     old, copies = _untie(mesh, inner, inner & ~given, is_outer, n0 + rows * len(surf))
     elements = np.concatenate([old[keep], new_el]).astype(np.int32)
     nodes = np.concatenate([mesh.nodes, new_nodes, copies])
-    used = np.zeros(len(nodes), bool)
-    used[elements.ravel()] = True
-    remap = np.cumsum(used) - 1
-    skull = np.zeros(len(nodes), bool)
-    skull[elements[region == REGION_ID["skull"]].ravel()] = True
-    skull[n0 + (rows - 1) * len(surf):] = True
-    pinned = int(np.count_nonzero(skull[np.unique(old[inner])]))
     cell = {k: np.concatenate([np.asarray(a)[keep], np.asarray(a)[new_donor]])
             for k, a in mesh.cell_data.items()}  # fmt: skip
-    out = HexMesh(nodes=nodes[used], elements=remap[elements].astype(np.int32), region=region,
-                  skull_nodes=skull[used], voxel_size=None, cell_data=cell,
-                  image_to_head=mesh.image_to_head)  # fmt: skip
+    out, skull = _assembled(mesh, nodes, elements, region, cell, n0 + (rows - 1) * len(surf))
+    pinned = int(np.count_nonzero(skull[np.unique(old[inner])]))
     sj = _scaled_jacobian(nodes[new_el])
     report = LayerReport(int(layer.sum()), int(given.sum() - layer.sum()), int(is_outer.sum()),
                          len(faces), len(new_el), float(thickness), rows, float(sj.min()),
