@@ -78,13 +78,22 @@ def test_non_manifold_edge_gets_one_column_per_sheet():
     assert len(base) > len(np.unique(base))
 
 
-def test_a_pit_narrower_than_the_layer_is_shortened_not_inverted():
-    """A one-voxel pit in a brain block, layer thicker than half the pit: valid, thinner there."""
+def test_a_pit_narrower_than_twice_the_layer_is_filled_and_covered():
+    """A one-voxel pit in a brain block, layer 3 mm over 4 mm voxels: offsetting both walls
+    would put the rigid outer row inside the pit, so the pit's CSF voxel stays a voxel
+    (a plug) and the layer runs over it; every extruded element passes the floor."""
     core = np.ones((3, 3, 2), int)
     core[1, 1, 1] = 0  # the pit opens upwards (+z)
     mesh = _boxed(core)
-    out, rep, _ = _resolve(mesh, 0.003, 3)  # 3 mm > 4 mm / 2
-    assert rep.min_scaled_jacobian >= MIN_SCALED_JACOBIAN - 1e-12
+    out, rep, index = _resolve(mesh, 0.003, 3)
+    assert rep.kept == 1 and rep.min_scaled_jacobian >= MIN_SCALED_JACOBIAN - 1e-12
+    plug = index[(mesh.region == CSF) & (index >= 0)]
+    assert len(plug) == 1 and out.region[plug[0]] == CSF
+    plug_nodes = out.elements[plug[0]]
+    assert not out.skull_nodes[plug_nodes].any()  # it moves with the brain ...
+    top = plug_nodes[np.argsort(out.nodes[plug_nodes, 2])[-4:]]
+    extruded = out.elements[len(out.elements) - rep.elements:]
+    assert np.any(np.all(np.isin(extruded[:, :4], top), axis=1))  # ... under the layer
     x = out.nodes[out.elements[out.region == CSF]]
     assert np.all(_scaled_jacobian(x) >= MIN_SCALED_JACOBIAN - 1e-12)
 

@@ -222,26 +222,65 @@ def _fit(nodes, faces, col, base, v, rows: int, floor: float = MIN_SCALED_JACOBI
     raise AssertionError("unreachable")
 
 
-def _extrusion(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray, t: float, rows: int):
-    """Faces, columns and offsets of the layer; voxels where it cannot fold stay voxels.
+def _plugs(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray) -> np.ndarray:
+    """Layer voxels in a groove or pit of the inner surface: inner neighbours on opposite faces.
 
-    A layer voxel whose extruded element stays below the quality floor even with
-    its columns shortened to a sixth (a one-voxel protrusion's tip, a one-voxel protrusion, a pit
-    narrower than the layer is thick) is kept as a voxel of the inner part and
-    the surface is rebuilt around it, until every extruded element passes.
-    Returns (layer, faces, donor, col, base, v, misfit).
+    Offsetting both walls of a gap one voxel wide by t ≥ h/2 would put the rigid
+    outer row inside the gap, between the walls; such voxels are filled instead
+    (CSF voxels of the inner part, the layer passing over them), repeated until no
+    groove is left.
     """
-    layer = layer.copy()
-    for _ in range(20):
-        faces, donor = _surface(mesh, ~layer & ~outer, layer)
+    faces, owner, i, j = _face_pairs(mesh)
+    nbr = np.full((mesh.n_elements, 6), -1, np.int64)
+    nbr.reshape(-1)[np.concatenate([i, j])] = owner[np.concatenate([j, i])]
+    plug = np.zeros(mesh.n_elements, bool)
+    for _ in range(50):
+        inner = ~layer & ~outer | plug
+        inside = np.where(nbr >= 0, inner[np.maximum(nbr, 0)], False)
+        groove = layer & ~plug & (inside[:, [0, 2, 3]] & inside[:, [1, 4, 5]]).any(axis=1)
+        if not groove.any():
+            break
+        plug |= groove
+    return plug
+
+
+def _extrusion(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray, t: float, rows: int):
+    """Faces, columns and offsets of the layer over the inner part and its plugs.
+
+    The grooves and pits of the inner surface narrower than twice the layer are
+    filled (:func:`_plugs`), and the layer runs over the plugs' outer faces too. A
+    layer voxel whose extruded element stays below the quality floor even with its
+    columns shortened to a sixth (a one-voxel protrusion's tip) is kept as a plug
+    as well, until every extruded element passes. Returns (layer, faces, source
+    (the element whose region and cell data each face's rows take), col, base, v,
+    misfit).
+    """
+    given, layer = layer, layer.copy()
+    if not layer.any():
+        raise InputError("the layer shares no face with the elements inside it (it is empty)")
+    h = float(np.cbrt(np.median(np.abs(np.linalg.det(
+        mesh.nodes[mesh.elements[layer]][:, [1, 3, 4]] - mesh.nodes[mesh.elements[layer]][:, [0]])))))  # fmt: skip
+    if 2.0 * t >= h * (1.0 - 1e-9):
+        layer &= ~_plugs(mesh, layer, outer)
+    free: set = set()  # plug faces the layer cannot cover: they stay a free CSF surface
+    for _ in range(40):
+        plugged = given & ~layer
+        inner = ~layer & ~outer
+        f1, d1 = _surface(mesh, inner, layer)
+        f2, d2, o2 = _surface(mesh, inner & plugged, outer, owners=True)
+        cover = np.array([tuple(sorted(f)) not in free for f in f2.tolist()], bool)
+        f2, d2, o2 = f2[cover], d2[cover], o2[cover]
+        faces, donor = np.concatenate([f1, f2]), np.concatenate([d1, d2])
+        source = np.concatenate([d1, o2])
         if len(faces) == 0:
             raise InputError("the layer shares no face with the elements inside it")
-        col, base = _columns(mesh, faces, donor, layer)
+        col, base = _columns(mesh, faces, donor, layer | outer)
         v, misfit = _offsets(mesh.nodes, faces, col, len(base), float(t))
         v, bad = _fit(mesh.nodes, faces, col, base, v, rows)
         if not bad.any():
-            return layer, faces, donor, col, base, v, misfit
-        layer[donor[bad]] = False
+            return layer, faces, source, col, base, v, misfit
+        free |= {tuple(sorted(f)) for f in f2[bad[len(f1):]].tolist()}
+        layer[d1[bad[: len(f1)]]] = False
     raise InputError("the layer could not be extruded with every element above the quality "
                      f"floor {MIN_SCALED_JACOBIAN} (a surface folded tighter than the layer)")
 
