@@ -51,14 +51,20 @@ def _parse(argv):
     p.add_argument("--res", default="6,4,3")
     p.add_argument("--variants", default="he,mullins")
     p.add_argument("--axes", default="coronal,sagittal")
-    p.add_argument("--no-cap", action="store_true",
-                   help="uncapped (default: the wave-speed cap 'auto', as the rows in NOTES)")
+    p.add_argument(
+        "--no-cap",
+        action="store_true",
+        help="uncapped (default: the wave-speed cap 'auto', as the rows in NOTES)",
+    )
     p.add_argument("--beside", default="unknown",
                    help="what else ran on the machine (recorded in each row)")  # fmt: skip
     p.add_argument("--table", action="store_true", help="print the NOTES tables and the limit")
     p.add_argument("--dry-run", action="store_true", help="list the runs that are missing")
-    p.add_argument("--package", action="store_true",
-                   help="write the error table the product ships (metrics/data/discretization.toml)")
+    p.add_argument(
+        "--package",
+        action="store_true",
+        help="write the error table the product ships (metrics/data/discretization.toml)",
+    )
     return p.parse_args(argv)
 
 

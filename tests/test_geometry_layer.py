@@ -30,16 +30,22 @@ def test_slab_layer_has_its_thickness_in_equal_rows(rows):
     expected = 0.030 + 0.006 * np.arange(rows + 1) / rows
     np.testing.assert_allclose(y[y > 0], expected, atol=1e-12)
     np.testing.assert_allclose(_scaled_jacobian(out.nodes[out.elements]), 1.0, atol=1e-12)
-    np.testing.assert_allclose(voxel_volumes(out)[csf].sum(), voxel_volumes(mesh)[mesh.region == CSF].sum())
+    np.testing.assert_allclose(
+        voxel_volumes(out)[csf].sum(), voxel_volumes(mesh)[mesh.region == CSF].sum()
+    )
     # the plates' side of the layer moves with the skull, the brain's does not
     brain_nodes = np.unique(out.elements[out.region == BRAIN])
     assert not out.skull_nodes[brain_nodes].any()
-    top = np.isclose(np.abs(out.nodes[:, 1]), 0.036) & np.isin(np.arange(out.n_nodes), out.elements[csf])
+    top = np.isclose(np.abs(out.nodes[:, 1]), 0.036) & np.isin(
+        np.arange(out.n_nodes), out.elements[csf]
+    )
     assert out.skull_nodes[top].all()
     # kept elements first, in order
     kept = index >= 0
     np.testing.assert_array_equal(out.elements.shape[0], kept.sum() + rep.elements)
-    np.testing.assert_array_equal(out.region[index[kept]], np.where(mesh.region == SKULL, SKULL, mesh.region)[kept])
+    np.testing.assert_array_equal(
+        out.region[index[kept]], np.where(mesh.region == SKULL, SKULL, mesh.region)[kept]
+    )
 
 
 def _block(labels):
@@ -92,7 +98,7 @@ def test_a_pit_narrower_than_twice_the_layer_is_filled_and_covered():
     plug_nodes = out.elements[plug[0]]
     assert not out.skull_nodes[plug_nodes].any()  # it moves with the brain ...
     top = plug_nodes[np.argsort(out.nodes[plug_nodes, 2])[-4:]]
-    extruded = out.elements[len(out.elements) - rep.elements:]
+    extruded = out.elements[len(out.elements) - rep.elements :]
     assert np.any(np.all(np.isin(extruded[:, :4], top), axis=1))  # ... under the layer
     x = out.nodes[out.elements[out.region == CSF]]
     assert np.all(_scaled_jacobian(x) >= MIN_SCALED_JACOBIAN - 1e-12)
@@ -136,11 +142,18 @@ def test_builtin_head_with_a_resolved_csf_layer():
     assert m.voxel_size is None
     # gyral-sulcal pairs follow their elements
     np.testing.assert_array_equal(m.region[head.pairs.gyral], REGION_ID["grey_matter"])
-    np.testing.assert_array_equal(m.cell_data["ijk"][head.pairs.gyral], voxels.mesh.cell_data["ijk"][voxels.pairs.gyral])
+    np.testing.assert_array_equal(
+        m.cell_data["ijk"][head.pairs.gyral], voxels.mesh.cell_data["ijk"][voxels.pairs.gyral]
+    )
     # the voxel head ties brain-surface nodes to the dura across one-voxel CSF; resolved, none
-    brain = np.isin(m.region, [REGION_ID[r] for r in ("grey_matter", "white_matter", "cerebellar_grey")])
+    brain = np.isin(
+        m.region, [REGION_ID[r] for r in ("grey_matter", "white_matter", "cerebellar_grey")]
+    )
     assert not m.skull_nodes[np.unique(m.elements[brain])].any()
-    vb = np.isin(voxels.mesh.region, [REGION_ID[r] for r in ("grey_matter", "white_matter", "cerebellar_grey")])
+    vb = np.isin(
+        voxels.mesh.region,
+        [REGION_ID[r] for r in ("grey_matter", "white_matter", "cerebellar_grey")],
+    )
     dura_nodes = np.unique(voxels.mesh.elements[voxels.mesh.region == REGION_ID["dura"]])
     assert np.isin(np.unique(voxels.mesh.elements[vb]), dura_nodes).sum() > 100
     # every brain element and its volume is kept

@@ -93,6 +93,7 @@ BAD = [
     ("[solver]\ndevice = 'tpu'", ["solver.device", "'tpu'", "'gpu'"]),
     ("[solver]\noutput_interval_ms = -1", ["solver.output_interval_ms", "> 0"]),
     ("[solver]\nsafety = 1.5", ["solver.safety", "1.5", "<= 1"]),
+    ("[solver]\nmaxima_interval_ms = -0.1", ["solver.maxima_interval_ms", ">= 0"]),
     ("[output]\nfields = ['cmps', 'stress']", ["output.fields", "'stress'", "'damage'"]),
     ("[output]\nvtu = 'yes'", ["output.vtu", "true or false"]),
     ("[risk]\nubric_preset = 'brain'", ["risk.ubric_preset", "'mps'"]),
@@ -200,3 +201,13 @@ def test_hourglass_with_an_element_that_has_none_is_refused_at_planning():
     options = solver_options(config["solver"])
     assert options.wave_speed_cap == "auto" and options.safety is None
     assert options.element.hourglass == type(options.element)().hourglass  # the default κ
+
+
+def test_maxima_interval_reaches_the_solver_in_seconds():
+    from headimpact.study.plan import solver_options
+
+    config = load_config("tiny")
+    assert config["solver"]["maxima_interval_ms"] == 0.0  # every step, the default
+    assert solver_options(config["solver"]).solver_kwargs()["maxima_interval"] == 0.0
+    config["solver"]["maxima_interval_ms"] = 5.0
+    assert solver_options(config["solver"]).solver_kwargs()["maxima_interval"] == 5e-3

@@ -112,6 +112,8 @@ def test_tiny_study_summary_fields_and_report(tiny):
     assert {"time_s", "mps95", "mpsr95", "kinetic", "internal", "hourglass"} <= set(hist[0])
     html = (tiny / "report.html").read_text()
     assert "PROVISIONAL" in html and "Hourglass energy" in html and "time step" in html
+    assert prov["maxima_sampling"] == "per-element cycle maxima are tracked at every step"
+    assert "cycle maxima" in html and prov["maxima_sampling"] in html
     assert html.count("data:image/png;base64,") >= 8
     back = StudyResults.load(tiny)
     assert back.complete and len(back.cycles) == 4

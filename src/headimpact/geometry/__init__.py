@@ -8,7 +8,6 @@ from headimpact.geometry._gyral import (
     sample_gyral_sulcal_pairs,
 )
 from headimpact.geometry._hexmesh import HexMesh
-from headimpact.geometry._layer import LayerReport, resolve_layer, shell_within
 from headimpact.geometry._labels import (
     BUILTIN_HEAD,
     LabelMapping,
@@ -16,6 +15,7 @@ from headimpact.geometry._labels import (
     load_mapping,
     load_segmentation,
 )
+from headimpact.geometry._layer import LayerReport, resolve_layer, shell_within
 from headimpact.geometry._phantom import sphere_phantom
 from headimpact.geometry._voxelmesh import voxels_to_mesh
 from headimpact.geometry._writers import (

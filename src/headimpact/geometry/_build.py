@@ -17,8 +17,8 @@ from headimpact.geometry._gyral import (
     sample_gyral_sulcal_pairs,
 )
 from headimpact.geometry._hexmesh import HexMesh
-from headimpact.geometry._layer import resolve_layer, shell_within
 from headimpact.geometry._labels import LabelMapping, load_mapping, load_segmentation
+from headimpact.geometry._layer import resolve_layer, shell_within
 from headimpact.geometry._resample import map_segmentation, resample, target_grid
 from headimpact.geometry._voxelmesh import voxels_to_mesh
 from headimpact.regions import REGION_ID, REGIONS
@@ -143,7 +143,7 @@ def _centre_of_mass(region: np.ndarray, corner_affine: np.ndarray, rho: np.ndarr
 
 
 def _resolve_csf(mesh: HexMesh, pairs: GyralSulcalPairs, t: Thickness, h: float, rows: int):
-    """The subarachnoid CSF within ``t.csf_mm`` of the dura as ``rows`` extruded rows ``t.csf_mm`` thick.
+    """The subarachnoid CSF within ``t.csf_mm`` of the dura as ``rows`` rows ``t.csf_mm`` thick.
 
     The layer is the CSF within ``t.voxels("csf_mm", h)`` node-sharing steps of the
     dura and skull (the shell the derivation grew outside the closed brain); CSF

@@ -214,7 +214,7 @@ def _fit(nodes, faces, col, base, v, rows: int, floor: float = MIN_SCALED_JACOBI
     scale = np.ones(len(base))
     for i in range(9):  # 0.8^8 ≈ 0.17
         sv = scale[:, None] * v
-        bad = (_scaled_jacobian(_rows(nodes, faces, col, base, sv, rows)) < floor)
+        bad = _scaled_jacobian(_rows(nodes, faces, col, base, sv, rows)) < floor
         bad = bad.reshape(rows, -1).any(axis=0)
         if not bad.any() or i == 8:
             return sv, bad
@@ -258,8 +258,8 @@ def _extrusion(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray, t: float, ro
     given, layer = layer, layer.copy()
     if not layer.any():
         raise InputError("the layer shares no face with the elements inside it (it is empty)")
-    h = float(np.cbrt(np.median(np.abs(np.linalg.det(
-        mesh.nodes[mesh.elements[layer]][:, [1, 3, 4]] - mesh.nodes[mesh.elements[layer]][:, [0]])))))  # fmt: skip
+    corner = mesh.nodes[mesh.elements[layer]]
+    h = float(np.cbrt(np.median(np.abs(np.linalg.det(corner[:, [1, 3, 4]] - corner[:, [0]])))))
     if 2.0 * t >= h * (1.0 - 1e-9):
         layer &= ~_plugs(mesh, layer, outer)
     free: set = set()  # plug faces the layer cannot cover: they stay a free CSF surface
@@ -279,14 +279,16 @@ def _extrusion(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray, t: float, ro
         v, bad = _fit(mesh.nodes, faces, col, base, v, rows)
         if not bad.any():
             return layer, faces, source, col, base, v, misfit
-        free |= {tuple(sorted(f)) for f in f2[bad[len(f1):]].tolist()}
+        free |= {tuple(sorted(f)) for f in f2[bad[len(f1) :]].tolist()}
         layer[d1[bad[: len(f1)]]] = False
-    raise InputError("the layer could not be extruded with every element above the quality "
-                     f"floor {MIN_SCALED_JACOBIAN} (a surface folded tighter than the layer)")
+    raise InputError(
+        "the layer could not be extruded with every element above the quality "
+        f"floor {MIN_SCALED_JACOBIAN} (a surface folded tighter than the layer)"
+    )
 
 
 def _untie(mesh: HexMesh, inner: np.ndarray, tie: np.ndarray, outer: np.ndarray, first: int):
-    """Connectivity with the outer elements on copies of the inner nodes they touch at an edge or corner.
+    """Connectivity with outer elements on copies of the inner nodes they touch at an edge/corner.
 
     A kept node that an outer element shares only through an edge or a corner
     (a voxel staircase across a one-voxel CSF) was tied to the dura; once the
@@ -322,7 +324,7 @@ def _scaled_jacobian(x: np.ndarray) -> np.ndarray:
 
 
 def _assembled(mesh, nodes, elements, region, cell, top: int):
-    """The new mesh (unused nodes dropped) and the skull mask over ``nodes`` (top rows from ``top``)."""
+    """The new mesh (unused nodes dropped) and the skull mask over ``nodes`` (top rows from top)."""
     used = np.zeros(len(nodes), bool)
     used[elements.ravel()] = True
     remap = np.cumsum(used) - 1

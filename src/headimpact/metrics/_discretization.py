@@ -124,7 +124,7 @@ def error_bars(cycles: list[dict], *, builtin: bool, mesh: str, rows: int, eleme
     meta = discretization_table()["meta"]
     kind = mesh if mesh == "voxels" else ("resolved" if rows == 4 else f"resolved-{rows}")
     where = f"at {resolution_mm:g} mm {element} ({_mesh_words(mesh, rows)})"
-    peaks = dict(zip(("coronal", "sagittal", "axial"), loading.get("peak_rad_s", [])))
+    peaks = dict(zip(("coronal", "sagittal", "axial"), loading.get("peak_rad_s", []), strict=False))
     entries = []
     for row in cycles:
         if int(row["cycle"]) != 1:

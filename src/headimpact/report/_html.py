@@ -212,6 +212,7 @@ def _model_summary(results) -> list[tuple[str, str]]:
             (f"wave speed capped at {cap:.4g} m/s: " if cap else "as given: ") + (bulk or "?"),
         ),
         ("time step", ", ".join(dts) or "?"),
+        ("cycle maxima", str(p.get("maxima_sampling", "every step"))),
         ("steps (all runs)", str(p.get("steps", "?"))),
         ("wall time (this session)", f"{p.get('wall_time_s', float('nan')):.1f} s"),
         (

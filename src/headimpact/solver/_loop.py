@@ -8,7 +8,13 @@ advanced here in float64 (the state carries it as a two-part sum, so it does not
 drift in float32), so output times are exact and a resumed run reproduces an
 uninterrupted one bit for bit. The loop reads the solver only through its
 public members (``output_interval``, ``dt``, ``dtype``, ``noise_energy``,
-``stiffening``, ``step_size``, ``run_chunk``, ``set_time``, ``worst_element``).
+``stiffening``, ``step_size``, ``run_chunk``, ``set_time``, ``worst_element``,
+and for sampled maxima ``maxima_interval``, ``run_steps``, ``sample_maxima``).
+
+With ``maxima_interval`` Δ > 0 the chunks also end at the multiples of Δ (the
+frames): there the running maxima take the state's values
+(:meth:`Solver.sample_maxima`), and a frame that is not an output time runs its
+steps without a record.
 """
 
 from __future__ import annotations
@@ -103,6 +109,7 @@ def run_chunks(solver, state, t_end: float, progress: Callable | bool | None,
     ``progress=True`` shows a rich progress bar.
     """
     out = solver.output_interval
+    frame = float(getattr(solver, "maxima_interval", 0.0))
     if progress is True:
         progress = _rich_progress(t_end)
     records = []
@@ -110,23 +117,27 @@ def run_chunks(solver, state, t_end: float, progress: Callable | bool | None,
     tol = 1e-6 * solver.dt
     stiff = solver.stiffening(state)
     wall0, step0, t_start = time.perf_counter(), int(state.step), t
+    good = state  # the last checked state (an output time)
     while t < t_end - tol:
-        t_next = min((math.floor((t + tol) / out) + 1) * out, t_end)
-        n = max(1, math.ceil((t_next - t) / solver.step_size(stiff) - 1e-9))
-        dt = solver.dtype.type((t_next - t) / n)
-        new, rec = solver.run_chunk(state, n, dt)
-        # n steps of the rounded dt land within rounding of t_next: snap the clock to it
-        # (≤ ~1e-6 of a step in float32), so output times and resumes are exact
-        t_new = t_next if abs(t + n * float(dt) - t_next) < 1e-3 * float(dt) else t + n * float(dt)
-        new = solver.set_time(new, t_new)
+        t_out = _next_multiple(t, out, tol, t_end)
+        t_next = min(t_out, _next_multiple(t, frame, tol, t_end)) if frame else t_out
+        at_output = t_next >= t_out - tol
+        new, rec, t_new, dt = _chunk(solver, state, t, t_out if at_output else t_next, stiff,
+                                     at_output)  # fmt: skip
+        if frame and _on_grid(t_new, frame, tol):
+            new = solver.sample_maxima(new)
+        if not at_output:  # a frame between two outputs
+            state, t = new, t_new
+            continue
         rec = jax.device_get(rec)
         rec["time"], rec["dt"] = t_new, float(dt)
         why = check_record(rec, solver.noise_energy)
         if why is not None:
-            raise _instability(solver, new, state, t_new, history_to_numpy(records), why)
+            raise _instability(solver, new, good, t_new, history_to_numpy(records), why)
         if on_output is not None:
             rec.update(on_output(new))
         state, t, stiff = new, t_new, float(rec["stiffening"])
+        good = state
         records.append(rec)
         if progress:
             wall = time.perf_counter() - wall0
@@ -137,6 +148,34 @@ def run_chunks(solver, state, t_end: float, progress: Callable | bool | None,
                  "eta_s": wall * (t_end - t) / max(t - t_start, 1e-12)}
             )  # fmt: skip
     return state, history_to_numpy(records)
+
+
+def _chunk(solver, state, t: float, t_next: float, stiff: float, record: bool):
+    """Whole steps from ``t`` to ``t_next``: the new state (time set), record, time and step.
+
+    ``n = ceil(Δ / dt_max)`` steps of ``Δ / n``; the record (None unless ``record``)
+    is the device's, not yet fetched.
+    """
+    n = max(1, math.ceil((t_next - t) / solver.step_size(stiff) - 1e-9))
+    dt = solver.dtype.type((t_next - t) / n)
+    if record:
+        new, rec = solver.run_chunk(state, n, dt)
+    else:
+        new, rec = solver.run_steps(state, n, dt), None
+    # n steps of the rounded dt land within rounding of t_next: snap the clock to it
+    # (≤ ~1e-6 of a step in float32), so output times and resumes are exact
+    t_new = t_next if abs(t + n * float(dt) - t_next) < 1e-3 * float(dt) else t + n * float(dt)
+    return solver.set_time(new, t_new), rec, t_new, dt
+
+
+def _next_multiple(t: float, interval: float, tol: float, t_end: float) -> float:
+    """The first multiple of ``interval`` after ``t`` (beyond ``tol``), at most ``t_end``."""
+    return min((math.floor((t + tol) / interval) + 1) * interval, t_end)
+
+
+def _on_grid(t: float, interval: float, tol: float) -> bool:
+    """Whether ``t`` is a multiple of ``interval`` (within ``tol``)."""
+    return abs(t - round(t / interval) * interval) <= tol
 
 
 def _instability(solver, bad, good, t, history, why) -> InstabilityError:

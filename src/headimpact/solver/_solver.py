@@ -126,6 +126,17 @@ def _check_options(frame, adaptive, dt, safety, output_interval, kinematics):
     return adaptive, float(safety)
 
 
+def _check_maxima_interval(interval: Any) -> float:
+    ok = isinstance(interval, numbers.Real) and not isinstance(interval, bool)
+    if not (ok and math.isfinite(interval) and 0.0 <= interval <= 1.0):
+        raise ParameterError(
+            "maxima_interval", interval,
+            "0 (running maxima over every step) or a frame interval 0 < Δ ≤ 1 s",
+            "a study file's solver.maxima_interval_ms is in ms (e.g. 0.1, 1 or 5)",
+        )  # fmt: skip
+    return float(interval)
+
+
 def _driven_dofs(mesh: HexMesh, frame: str, prescribed, fixed_dofs) -> tuple[np.ndarray, ...]:
     """Driven dofs (n_nodes, 3) (prescribed, and the skull in the inertial frame) and all fixed."""
     driven = np.zeros((mesh.n_nodes, 3), bool)
@@ -157,6 +168,13 @@ class Solver:
         None: off; ``"auto"``: the membranes' dilatational speed; a speed > 0 in m/s.
     power_iterations : int
         Lanczos steps of the critical-frequency estimate.
+    maxima_interval : float
+        s. 0 (default): the per-element running maxima (CMPS, CMPSR, and the CSDM
+        and CSRDM taken from them) cover every step. > 0: they are taken from
+        frames at the multiples of this interval only, as from the field output of
+        a commercial solver (Abaqus writes frames every 0.1–5 ms); schemes that
+        sample differently should not be compared (Zhou et al. 2023, Brain
+        Multiphysics 4:100073, doi:10.1016/j.brain.2023.100073).
     """
 
     def __init__(
@@ -178,10 +196,12 @@ class Solver:
         fixed_dofs: np.ndarray | None = None,
         prescribed: tuple[np.ndarray, Callable] | None = None,
         power_iterations: int = 100,
+        maxima_interval: float = 0.0,
     ) -> None:
         self.adaptive, self.safety = _check_options(
             frame, adaptive, dt, safety, output_interval, kinematics
         )
+        self.maxima_interval = _check_maxima_interval(maxima_interval)
         self.element = make_element(element)
         self.dtype = as_dtype(dtype)
         self.mesh = mesh
@@ -203,7 +223,14 @@ class Solver:
         self._brain_idx = jnp.asarray(brain if len(brain) else np.arange(len(self.model.order)))
         self._set_step(power_iterations, b1, dt, output_interval)
         self.physics = Physics(
-            self.model.groups, self.element, kinematics, fn, frame, (b1, b2), self.dtype
+            self.model.groups,
+            self.element,
+            kinematics,
+            fn,
+            frame,
+            (b1, b2),
+            self.dtype,
+            maxima_every_step=self.maxima_interval == 0.0,
         )
         self.noise_energy = self._noise_energy()
         self._compile()
@@ -225,6 +252,7 @@ class Solver:
         """The jitted chunk, fields, stiffening and force of this model (compiled on first use)."""
         self._step = make_step(self.physics, self._driven)
         self._chunk = jax.jit(self._run_chunk, compiler_options=compiler_options())
+        self._steps = jax.jit(self._run_steps, compiler_options=compiler_options())
         self._fields = jax.jit(_strain_fields)
         self._stiffening = jax.jit(lambda arr, u: jnp.max(self.element.stiffening(
             arr.element, arr.B, element_state(arr, u, u, 0.0)[1])))  # fmt: skip
@@ -246,13 +274,17 @@ class Solver:
         eps = float(np.finfo(self.dtype).eps)
         return float(np.sum(V * stiff) * (30.0 * eps) ** 2)
 
-    def _run_chunk(self, arr, state, n, dt):
+    def _run_steps(self, arr, state, n, dt):
         hi, lo = state.time[0], state.time[1]
 
         def body(i, s):
             return self._step(arr, s, hi + (lo + i.astype(dt.dtype) * dt), dt)
 
-        state = jax.lax.fori_loop(0, n, body, state)
+        return jax.lax.fori_loop(0, n, body, state)
+
+    def _run_chunk(self, arr, state, n, dt):
+        hi, lo = state.time[0], state.time[1]
+        state = self._run_steps(arr, state, n, dt)
         v_next = self._step(arr, state, hi + (lo + n.astype(dt.dtype) * dt), dt).v
         rec = record(self.physics, arr, state, self._brain_idx, v_next)
         rec["e_start"] = state.e_start
@@ -265,6 +297,29 @@ class Solver:
         :meth:`advance` for runs.
         """
         return self._chunk(self.arrays, state, np.int32(n), self.dtype.type(dt))
+
+    def run_steps(self, state: SolverState, n: int, dt) -> SolverState:
+        """:meth:`run_chunk` without its record: ``n`` steps between two sampled frames."""
+        return self._steps(self.arrays, state, np.int32(n), self.dtype.type(dt))
+
+    def sample_maxima(self, state: SolverState) -> SolverState:
+        """``state`` with its running maxima (CMPS, CMPSR) raised to its current values.
+
+        The frame of a run with ``maxima_interval`` > 0 (the loop calls it at the
+        frame times); a no-op for the maxima of an every-step run.
+        """
+        mps, mpsr, _ = self._fields(self.arrays, state.u, state.v, state.dt)
+        return state._replace(cmps=jnp.maximum(state.cmps, mps),
+                              cmpsr=jnp.maximum(state.cmpsr, mpsr))  # fmt: skip
+
+    def strain_fields(self, state: SolverState) -> dict[str, np.ndarray]:
+        """Current ``mps`` and ``mpsr`` (1/s) of every element, original order (NaN rigid).
+
+        The values a frame of :meth:`sample_maxima` takes (element-mean F; the
+        strain rate at the last half step).
+        """
+        mps, mpsr, _ = self._fields(self.arrays, state.u, state.v, state.dt)
+        return {"mps": self._to_original(mps), "mpsr": self._to_original(mpsr)}
 
     def set_time(self, state: SolverState, t: float) -> SolverState:
         """``state`` with its time set to ``t`` (s, float64)."""
@@ -315,6 +370,7 @@ class Solver:
             "dtype": self.dtype.name,
             "groups": [(g.regions, type(g.material).__name__) for g in self.model.groups],
             "wave_speed_cap": self.wave_speed_cap,
+            "maxima_interval": self.maxima_interval,
             "materials": {r: m.as_dict() for r, m in self.material_report.items()},
         }
 

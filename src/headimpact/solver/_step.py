@@ -47,6 +47,9 @@ class Physics:
     frame: str  # "skull" or "inertial"
     bulk_viscosity: tuple[float, float]
     dtype: Any
+    #: update the running maxima (CMPS, CMPSR) every step; False: only at sampled
+    #: frames (:meth:`Solver.sample_maxima`, the ``maxima_interval`` of a run)
+    maxima_every_step: bool = True
 
 
 def _cross(w, r):
@@ -251,6 +254,7 @@ def make_step(ph: Physics, driven):
     can run with any step without recompiling. The step does not advance
     ``state.time``: the caller does (in float64, after a chunk).
     """
+    every = ph.maxima_every_step
 
     def step(arr, s, t, dt):
         dt_prev = s.dt
@@ -288,8 +292,8 @@ def make_step(ph: Physics, driven):
             u=s.u + dt * v1,
             v=v1,
             material=mat,
-            cmps=jnp.maximum(s.cmps, k.log_strain_max(H)),
-            cmpsr=jnp.maximum(s.cmpsr, k.strain_rate_max(L)),
+            cmps=jnp.maximum(s.cmps, k.log_strain_max(H)) if every else s.cmps,
+            cmpsr=jnp.maximum(s.cmpsr, k.strain_rate_max(L)) if every else s.cmpsr,
             e_bulk_viscous=s.e_bulk_viscous + dt_bar * p_bv,
             w_external=s.w_external + dw_ext,
             w_internal=s.w_internal + dt_bar * jnp.sum(f_int * vm),

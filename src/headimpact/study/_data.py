@@ -115,6 +115,8 @@ class SolverOptions:
     adaptive : bool
     wave_speed_cap : None, "auto" or float
     safety : float or None
+    maxima_interval : float
+        s; 0: the running maxima cover every step, > 0: frames at its multiples.
     """
 
     element: Any
@@ -124,6 +126,7 @@ class SolverOptions:
     adaptive: bool
     wave_speed_cap: Any
     safety: float | None
+    maxima_interval: float = 0.0
 
     def solver_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :class:`~headimpact.solver.Solver` (the base step)."""
@@ -133,6 +136,7 @@ class SolverOptions:
             "element": self.element,
             "adaptive": self.adaptive,
             "wave_speed_cap": self.wave_speed_cap,
+            "maxima_interval": self.maxima_interval,
         }
         if self.safety is not None:
             kwargs["safety"] = self.safety

@@ -95,7 +95,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         ),
         "gyral_sulcal_pairs": Key("int", 75, low=0, high=10000, doc="number of pairs sampled"),
         "csf_layer_rows": Key(
-            "int", 0, low=0, high=32,
+            "int",
+            0,
+            low=0,
+            high=32,
             doc="CSF layer resolved in N rows across its anatomical 3 mm (0: one voxel)",
         ),  # fmt: skip
         "seed": Key("int", 0, low=0, doc="seed of the gyral-sulcal pair sampling"),
@@ -164,6 +167,14 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "element": Key("str", "c3d8r", ELEMENT_NAMES, doc="hexahedron formulation"),
         "adaptive_step": Key(
             "bool", True, doc="recompute the stable step from the deformed mesh every output"
+        ),
+        "maxima_interval_ms": Key(
+            "float",
+            0.0,
+            low=0.0,
+            high=1000.0,
+            doc="per-element maxima (CMPS, CMPSR, CSDM, CSRDM) from frames every this many ms, "
+            "like a solver's field output (0.1-5 ms); 0 = every step",
         ),
         "wave_speed_cap_m_s": Key(
             "float",

@@ -336,10 +336,22 @@ def _hourglass_warning(results, stabilisation: str) -> list[str]:
     ]
 
 
+def maxima_sampling(config: dict) -> str:
+    """How the run's per-element maxima (CMPS, CMPSR, CSDM, CSRDM) were sampled, in words."""
+    frame = float(config.get("solver", {}).get("maxima_interval_ms", 0.0))
+    if frame == 0:
+        return "per-element cycle maxima are tracked at every step"
+    return (
+        f"per-element cycle maxima (CMPS, CMPSR, CSDM, CSRDM) are taken from frames every "
+        f"{frame:g} ms (solver.maxima_interval_ms), not every step: compare them only with "
+        "results sampled the same way"
+    )
+
+
 def _step_warning(results) -> list[str]:
     """The explicit time step: the range the adaptive step took, or the fixed step."""
     prov = results.provenance
-    tail = "; per-element cycle maxima are tracked at every step."
+    tail = "; " + maxima_sampling(results.config) + "."
     if prov.get("adaptive_step") and prov.get("dt_range_s"):
         lo, hi = prov["dt_range_s"]
         return [

@@ -22,7 +22,7 @@ def finalise(plan: StudyPlan, records: list, wall0: float, executor,
     ``backup``: where a ``--force`` moved the study this one replaces (named in the
     warnings of an incomplete study, which leaves it there).
     """
-    from headimpact.study.finalise._analysis import analyse
+    from headimpact.study.finalise._analysis import analyse, maxima_sampling
     from headimpact.study.finalise._output import write_all
 
     results = StudyResults(config=plan.config, provenance=dict(plan.provenance))
@@ -49,6 +49,7 @@ def finalise(plan: StudyPlan, records: list, wall0: float, executor,
     for key in ("element", "stabilisation", "adaptive_step", "wave_speed_cap_m_s", "moduli"):
         if key in first:
             prov[key] = first[key]
+    prov["maxima_sampling"] = maxima_sampling(results.config)
     records = _measured_records(plan)
     if records:
         prov["records"] = records

@@ -21,8 +21,8 @@ from headimpact.study._head import HEAD_FILE
 from headimpact.study.plan._cases import loading_cases
 from headimpact.study.plan._head import study_head
 from headimpact.study.plan._impact_log import intact_cases
-from headimpact.study.plan._solver import solver_options
 from headimpact.study.plan._layer import layer_variants
+from headimpact.study.plan._solver import solver_options
 from headimpact.study.plan._variants import head_densities, study_variants
 
 __all__ = ["plan_study", "physics_config", "git_revision"]

@@ -35,4 +35,5 @@ def solver_options(solver: dict) -> SolverOptions:
         adaptive=bool(solver["adaptive_step"]),
         wave_speed_cap=None if cap == 0 else ("auto" if cap < 0 else float(cap)),
         safety=float(solver["safety"]) if solver["safety"] > 0 else None,
+        maxima_interval=solver["maxima_interval_ms"] * 1e-3,
     )
