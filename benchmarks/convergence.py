@@ -46,7 +46,8 @@ def _parse(argv):
     p.add_argument("--rows", default=str(ROWS), help="folder of the per-run JSON files")
     p.add_argument("--scratch", default="/tmp/headimpact-convergence",
                    help="folder of the runs' studies (checkpoints, resumable)")  # fmt: skip
-    p.add_argument("--mesh", default="voxels", help="voxels, resolved (comma-separated)")
+    p.add_argument("--mesh", default="voxels",
+                   help="voxels, resolved; +'-tc': thickness-consistent membranes")  # fmt: skip
     p.add_argument("--elements", default="c3d8r")
     p.add_argument("--res", default="6,4,3")
     p.add_argument("--variants", default="he,mullins")
@@ -80,8 +81,10 @@ def _config(mesh: str, element: str, res: float, variant: str, axis: str, cap: b
     config["study"]["name"] = f"convergence {row_name(mesh, element, res, variant, axis)}"
     config["head"]["resolution_mm"] = float(res)
     config["head"]["gyral_sulcal_pairs"] = 0
-    if mesh == "resolved":
+    if mesh.startswith("resolved"):
         config["head"]["csf_layer_rows"] = RESOLVED_ROWS
+    if mesh.endswith("-tc"):  # thickness-consistent membranes (E·t of the 1 mm mesh)
+        config["head"]["membrane_stiffness"] = "thickness-consistent"
     config["variants"]["names"] = [variant]
     config["loading"]["axes"] = [axis]
     config["loading"]["cycles"] = 1
@@ -106,8 +109,9 @@ def cpu_model() -> str:
 
 def _commit() -> str:
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE,
-                              capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE,
+                             capture_output=True, text=True, check=True)  # fmt: skip
+        return out.stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
 
@@ -167,7 +171,9 @@ def _run_one(run_study, rows: Path, scratch: Path, name: str, key: tuple, args) 
     row = {
         "mesh": mesh, "element": element, "resolution_mm": res, "variant": variant,
         "axis": axis, "peak_rad_s": PEAK[axis],
-        "csf_layer_rows": RESOLVED_ROWS if mesh == "resolved" else 0, "duration_ms": 215.0, "precision": "float32",
+        "csf_layer_rows": RESOLVED_ROWS if mesh.startswith("resolved") else 0,
+        "membranes": "thickness-consistent" if mesh.endswith("-tc") else "as-meshed",
+        "duration_ms": 215.0, "precision": "float32",
         **study_metrics(scratch / name),
         "wall_s": round(wall, 1), "commit": _commit(), "cpu_model": cpu_model(),
         "beside": args.beside, "load_average": [round(load0, 2), round(os.getloadavg()[0], 2)],

@@ -10,6 +10,13 @@ it, else the process's peak resident set).
 ``--head MM`` times the built-in head at MM mm (its deformable elements; the rigid
 skull costs nothing). The time is that of the solver's compiled chunk of
 ``--steps`` steps (``Solver.run_chunk``), best of ``--repeat``, after one warm-up.
+
+``--per-core`` re-launches the script as one single-threaded process per core of its
+affinity (``taskset -c K``, ``XLA_FLAGS`` of one thread), all at the same time (as a
+``--jobs`` study runs them), and prints one JSON object: each core's rate, their mean and
+sum, and the CPU model:
+
+    uv run python benchmarks/throughput.py --head 6 --per-core
 """
 
 from __future__ import annotations
@@ -34,11 +41,67 @@ def _parse(argv):
     p.add_argument("--head", type=float, default=None, metavar="MM",
                    help="time the built-in head at MM mm instead of the phantom")  # fmt: skip
     p.add_argument("--element", default=None, help="element formulation (default: the solver's)")
+    p.add_argument("--per-core", action="store_true",
+                   help="one single-threaded run per core, side by side")  # fmt: skip
     return p.parse_args(argv)
+
+
+#: XLA:CPU of one thread (the children of ``--per-core``).
+ONE_THREAD_XLA = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+
+
+def per_core(argv) -> int:
+    """Run this script once per core at the same time, one thread each; print their rates.
+
+    ``argv`` are the script's arguments (``--per-core`` is dropped from the children's).
+    Each child is pinned with ``taskset -c K`` and runs single-threaded; their JSON
+    objects are kept under ``runs``. Element-steps/s per core, mean and sum.
+    """
+    import os
+    import subprocess
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from convergence import cpu_model
+
+    child = [a for a in argv if not (a.startswith("--pe") and "--per-core".startswith(a))]
+    if hasattr(os, "sched_getaffinity"):
+        cores = sorted(os.sched_getaffinity(0))
+    else:
+        cores = list(range(os.cpu_count() or 1))
+    flags = f"{os.environ.get('XLA_FLAGS', '')} {ONE_THREAD_XLA}".strip()
+    env = {**os.environ, "XLA_FLAGS": flags}
+    cmd = [sys.executable, str(Path(__file__).resolve()), *child]
+    procs = [subprocess.Popen(["taskset", "-c", str(k), *cmd], stdout=subprocess.PIPE, text=True,
+                              env=env) for k in cores]  # fmt: skip
+    runs = []
+    for k, proc in zip(cores, procs, strict=True):
+        text, _ = proc.communicate()
+        if proc.returncode != 0:
+            raise SystemExit(f"the run on core {k} failed (exit {proc.returncode})")
+        runs.append({"core": k, **json.loads(text.strip().splitlines()[-1])})
+    rates = [r["element_steps_per_s"] for r in runs]
+    result = {
+        "per_core": {str(r["core"]): r["element_steps_per_s"] for r in runs},
+        "per_core_ns_per_element_step": {
+            str(r["core"]): 1e9 / r["element_steps_per_s"] for r in runs
+        },  # fmt: skip
+        "mean_element_steps_per_s": sum(rates) / len(rates),
+        "sum_element_steps_per_s": sum(rates),
+        "cores": cores,
+        "cpu_model": cpu_model(),
+        "xla_flags": flags,
+        "runs": runs,
+    }
+    json.dump(result, sys.stdout)
+    print()
+    return 0
 
 
 def main(argv=None) -> int:
     args = _parse(argv)
+    if args.per_core:
+        return per_core(sys.argv[1:] if argv is None else list(argv))
     if args.device != "default":
         import os
 

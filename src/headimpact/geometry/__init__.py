@@ -17,6 +17,7 @@ from headimpact.geometry._labels import (
 )
 from headimpact.geometry._layer import LayerReport, resolve_layer, shell_within
 from headimpact.geometry._phantom import sphere_phantom
+from headimpact.geometry._sheet import paper_membrane_thickness, sheet_thickness
 from headimpact.geometry._voxelmesh import voxels_to_mesh
 from headimpact.geometry._writers import (
     region_volume,
@@ -36,6 +37,8 @@ from headimpact.regions import (
 )
 
 __all__ = [
+    "sheet_thickness",
+    "paper_membrane_thickness",
     "HexMesh",
     "Region",
     "REGIONS",

@@ -101,6 +101,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
             high=32,
             doc="CSF layer resolved in N rows across its anatomical 3 mm (0: one voxel)",
         ),  # fmt: skip
+        "membrane_stiffness": Key(
+            "str",
+            "as-meshed",
+            ("as-meshed", "thickness-consistent"),
+            doc="falx/tentorium E as given, or scaled to keep E*t of the paper's 1 mm mesh",
+        ),
         "seed": Key("int", 0, low=0, doc="seed of the gyral-sulcal pair sampling"),
     },
     "variants": {

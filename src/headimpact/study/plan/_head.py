@@ -43,6 +43,11 @@ def build_head_for(head: dict, densities: dict[str, float]) -> Head:
     if head["source"] == "phantom":
         from headimpact.geometry import sphere_phantom
 
+        if head["membrane_stiffness"] != "as-meshed":
+            raise ConfigError(
+                f"invalid head.membrane_stiffness = {head['membrane_stiffness']!r}: the phantom "
+                "has no falx or tentorium; use it with source = 'builtin' or 'file'"
+            )
         if head["csf_layer_rows"]:
             raise ConfigError(
                 f"invalid head.csf_layer_rows = {head['csf_layer_rows']}: the phantom has no "

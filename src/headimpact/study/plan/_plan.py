@@ -22,6 +22,7 @@ from headimpact.study.plan._cases import loading_cases
 from headimpact.study.plan._head import study_head
 from headimpact.study.plan._impact_log import intact_cases
 from headimpact.study.plan._layer import layer_variants
+from headimpact.study.plan._membranes import membrane_variants
 from headimpact.study.plan._solver import solver_options
 from headimpact.study.plan._variants import head_densities, study_variants
 
@@ -52,6 +53,9 @@ def plan_study(config: dict, out: str | Path, *, resume: bool, threads: str,
     densities = head_densities(config, variants)  # variants disagreeing on a density fail
     options = solver_options(config["solver"])
     head, digest, head_expect = study_head(config["head"], out, densities)
+    variants, membranes = membrane_variants(
+        variants, head.mesh, config["head"]["membrane_stiffness"]
+    )
     variants, layer = layer_variants(
         variants, head.info.get("csf_layer"), config["head"]["resolution_mm"], options
     )
@@ -90,6 +94,8 @@ def plan_study(config: dict, out: str | Path, *, resume: bool, threads: str,
         "out_dir": str(out),
         "resumed": bool(resume),
     }
+    if membranes:
+        provenance["membranes"] = membranes
     if layer:
         provenance["csf_layer"] = {**head.info["csf_layer"], "materials": layer}
     return StudyPlan(config, out, head, variants, cases, specs, provenance, head_expect)
@@ -107,15 +113,14 @@ def physics_config(config: dict) -> dict:
         out["materials"] = config["materials"]
     # Keys added after checkpoints existed are left out while at their defaults, so those
     # checkpoints still resume.
-    out["loading"] = {
-        k: v for k, v in out["loading"].items() if _LATER_DEFAULTS.get(k, _NO_DEFAULT) != v
-    }
+    for section, later in _LATER_DEFAULTS.items():
+        out[section] = {k: v for k, v in out[section].items() if later.get(k, _NO_DEFAULT) != v}
     return out
 
 
 _NO_DEFAULT = object()
 #: [loading] keys that postdate the first checkpoints, with their defaults.
-_LATER_DEFAULTS = {
+_LOADING_LATER = {
     "rest_mode": "dynamic",
     "linear_acceleration_unit": "m/s^2",
     "log": "",
@@ -125,6 +130,12 @@ _LATER_DEFAULTS = {
     "window": {},
     "plausibility_checks": True,
     "end_taper_ms": 15.0,
+}
+#: Keys (by section) that postdate the first checkpoints, with their defaults.
+_LATER_DEFAULTS = {
+    "head": {"csf_layer_rows": 0, "membrane_stiffness": "as-meshed"},
+    "solver": {"maxima_interval_ms": 0.0},
+    "loading": _LOADING_LATER,
 }
 
 
