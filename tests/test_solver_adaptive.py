@@ -98,6 +98,11 @@ def test_runaway_check_uses_the_energy_supplied_not_the_net_work():
     assert check_record(quiet, 0.0) is not None
     assert check_record(quiet, noise_energy=1e-8) is None  # rounding noise is not a runaway
     assert "NaN" in check_record({**rec, "internal": float("nan")}, 0.0)
+    # a material's split of the work into stored and dissipated energy may be off at an
+    # extreme point (a Prony branch at det F_q = 0.03): their sum is what is bounded
+    split = {**rec, "internal": 12.0, "viscous_dissipated": -10.6}
+    assert check_record(split, 0.0) is None
+    assert "runaway" in check_record({**split, "viscous_dissipated": 0.0}, 0.0)
 
 
 def test_noise_floor_scales_with_the_precision():

@@ -40,6 +40,10 @@ HISTORY_KEYS = (
     "bulk_viscous", "damage_dissipated", "viscous_dissipated", "external_work", "internal_work",
 )  # fmt: skip
 
+#: the energies a run holds (J): kinetic, stored and dissipated (:func:`check_record`)
+_HELD_KEYS = ("kinetic", "internal", "hourglass", "viscous_dissipated", "damage_dissipated",
+              "bulk_viscous")  # fmt: skip
+
 #: record entries used by the loop's checks, not part of the history
 _INTERNAL_KEYS = ("external_work_abs", "e_start", "stiffening")
 
@@ -79,17 +83,22 @@ def _rich_progress(t_end: float):
 def check_record(rec: dict, noise_energy: float) -> str | None:
     """Why a record shows a diverged run (NaN/Inf, runaway energy), or None.
 
-    A stable run stores at most the energy it was given: its initial energy plus
+    A stable run holds at most the energy it was given: its initial energy plus
     the absolute work of the external forces, Σ|dW| (not the net work: a frame
     force can put energy in and take it out again, netting to ≈ 0 while the
-    brain still moves). ``noise_energy`` is the stored energy that rounding alone
-    can show (strains of a few tens of eps everywhere): a quiet float32 run is
-    not a runaway.
+    brain still moves). What it holds is the kinetic, stored and hourglass energy
+    plus what its materials dissipated: their sum is the internal work whatever a
+    material's split between stored and dissipated is. (A Prony branch's split is
+    an estimate that fails at an extremely distorted point: a hex8-sri Gauss point
+    of a sheared CSF element at det F_q = 0.03 showed 1600 J stored and −4 J
+    dissipated for 1.3 J of work, and stopped a sound run; benchmarks/NOTES.md.)
+    ``noise_energy`` is the stored energy that rounding alone can show (strains of
+    a few tens of eps everywhere): a quiet float32 run is not a runaway.
     """
     vals = np.array([float(v) for v in rec.values()])
     if not np.all(np.isfinite(vals)):
         return "NaN or Inf"
-    stored = float(rec["kinetic"]) + float(rec["internal"]) + float(rec["hourglass"])
+    stored = sum(float(rec.get(k, 0.0)) for k in _HELD_KEYS)
     # |e_start|: the initial kinetic energy ½ m v⁻·v⁺ of the leapfrog pair can be < 0
     supplied = float(rec["external_work_abs"]) + abs(float(rec["e_start"]))
     bound = RUNAWAY_FACTOR * supplied + noise_energy
