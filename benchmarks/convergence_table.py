@@ -47,7 +47,7 @@ def _order(h, f) -> float | None:
 
 def limit(h, f) -> dict:
     """The extrapolated limit of f(h) from its three finest points (module docstring)."""
-    pts = sorted(zip(h, f), reverse=True)[-3:]
+    pts = sorted(zip(h, f, strict=True), reverse=True)[-3:]
     h3, f3 = [p[0] for p in pts], [p[1] for p in pts]
     if len(pts) == 3:
         p = _order(h3, f3)
@@ -56,7 +56,12 @@ def limit(h, f) -> dict:
             return {"limit": value, "order": p, "method": "richardson",
                     "bracket": abs(value - f3[2]), "from_mm": h3}  # fmt: skip
     if len(pts) >= 2:
-        how = "finest (not monotone)" if len(pts) == 3 else "finest of two (spread)"
+        how = "finest of two (spread)"
+        if len(pts) == 3:
+            d1, d2 = f3[0] - f3[1], f3[1] - f3[2]
+            monotone = d1 != 0 and d2 != 0 and (d1 > 0) == (d2 > 0)
+            lo, hi = ORDER_RANGE
+            how = f"finest (order outside {lo:g}-{hi:g})" if monotone else "finest (not monotone)"
         return {"limit": f3[-1], "order": None, "method": how,
                 "bracket": abs(f3[-1] - f3[-2]), "from_mm": h3}  # fmt: skip
     return {"limit": f3[-1], "order": None, "method": "one resolution", "bracket": math.nan,
@@ -113,9 +118,9 @@ def table(rows: list[dict], reference: tuple[str, str] | None = None) -> str:
                     cells.append(f"{r[m]:.3f} ({r[m] - L['limit']:+.3f})")
                 else:
                     cells.append(f"{r[m]:.4g} ({100 * (r[m] / L['limit'] - 1):+.1f} %)")
-            lines.append(f"| {r['mesh']} | {r['element']} | {r['resolution_mm']:g} | "
-                         f"{r['elements']} | " + " | ".join(cells) + f" | {r['steps']} | "
-                         f"{r['solve_s']:.0f} | {r['cpu_model']} | {r['beside'][:40]} |")  # fmt: skip
+            head = f"| {r['mesh']} | {r['element']} | {r['resolution_mm']:g} | {r['elements']} | "
+            tail = f" | {r['steps']} | {r['solve_s']:.0f} | {r['cpu_model']} | {r['beside'][:40]} |"
+            lines.append(head + " | ".join(cells) + tail)
         for m in METRICS:
             L = lim.get((variant, axis, m))
             if L:
@@ -141,7 +146,8 @@ def package_table(rows: list[dict], reference: tuple[str, str] | None = None) ->
         "# benchmarks/convergence/*.json; the method and the table: benchmarks/NOTES.md,",
         '# "Converged answers". deviation = value / limit - 1 (csdm15: value - limit).',
         "[meta]",
-        'source = "benchmarks/NOTES.md, Converged answers (issue #17); benchmarks/convergence/*.json"',
+        'source = "benchmarks/NOTES.md, Converged answers (issue #17); '
+        'benchmarks/convergence/*.json"',
         'head = "builtin"',
         "cycles = 1",
         "",
