@@ -32,6 +32,9 @@ import sys
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from convergence import _commit, cpu_model  # noqa: E402
+
 AXIS = {"coronal": ("x", 15.0), "sagittal": ("y", 36.0), "axial": ("z", 19.8)}
 
 
@@ -45,6 +48,7 @@ def _parse(argv):
     p.add_argument("--cycles", type=int, default=2)
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--table", action="store_true", help="print the comparison table only")
+    p.add_argument("--beside", default="not stated", help="what else ran on the machine")
     return p.parse_args(argv)
 
 
@@ -67,7 +71,7 @@ def _solver_kwargs(opt: str, ref_dt: float | None):
 
 def run_case(args):
     """One run in this (single-core) process; writes OUT/<case>.json."""
-    out, res, variant, axis, opt, cycles, ref_dt = args
+    out, res, variant, axis, opt, cycles, ref_dt, beside = args
     import numpy as np
 
     from headimpact.geometry import BRAIN_BULK, REGION_ID, build_head
@@ -121,7 +125,10 @@ def run_case(args):
         "solve_s": solve, "wave_speed_cap": info["wave_speed_cap"], "materials":
         info["materials"], "time_s": H.get("time", []), "mps95": H.get("mps95", []),
         "dt": H.get("dt", []), "threads": os.environ.get("HI_THREADS", "?"),
-        "energy_balance": _balance(H),
+        "energy_balance": _balance(H), "cpu_model": cpu_model(), "commit": _commit(),
+        "affinity": sorted(os.sched_getaffinity(0)), "beside": beside,
+        "load_average": round(os.getloadavg()[0], 2),
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
     }  # fmt: skip
     path = Path(out) / f"{result['case']}.json"
     tmp = path.with_suffix(".tmp")
@@ -142,7 +149,7 @@ def _balance(H):
 
 
 def _init_worker(counter, lock):
-    os.environ["XLA_FLAGS"] = "--xla_cpu_multi_thread_eigen=false"
+    os.environ["XLA_FLAGS"] = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
     os.environ["NUMBA_NUM_THREADS"] = "1"
     os.environ["HI_THREADS"] = "one core"
     cpus = sorted(os.sched_getaffinity(0))
@@ -175,7 +182,8 @@ def main(argv=None) -> int:
                             continue
                         dts = json.loads(ref.read_text())["dt"]
                         ref_dt = float(sorted(dts)[len(dts) // 2])  # the ref's median step
-                    todo.append((str(out), res, variant, axis, opt, args.cycles, ref_dt))
+                    case = (str(out), res, variant, axis, opt, args.cycles, ref_dt, args.beside)
+                    todo.append(case)
     import multiprocessing as mp
 
     ctx = mp.get_context("spawn")
