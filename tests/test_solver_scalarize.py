@@ -28,13 +28,13 @@ def _materials():
 MATERIALS = _materials()
 
 
-def _both(material, dtype, n=64, seed=0):
+def _both(material, dtype, n=64, seed=0, uniform_dt=False):
     rng = np.random.default_rng(seed)
     F = np.eye(3)[:, :, None] + 0.1 * rng.standard_normal((3, 3, n))
     assert np.all(np.linalg.det(np.moveaxis(F, -1, 0)) > 0.5)
     F = jnp.asarray(F, dtype)
     st = material.init_state((n,), dtype)
-    dt = jnp.full((n,), 1e-6, dtype)
+    dt = jnp.full(() if uniform_dt else (n,), 1e-6, dtype)  # the solver passes one dt
 
     def point(F, s, dt):
         return material.stress(F, s, dt)
@@ -45,7 +45,7 @@ def _both(material, dtype, n=64, seed=0):
         jax.ShapeDtypeStruct((), F.dtype),
     )
     fast = scalarize(point, ex, n, name=type(material).__name__)
-    ref = jax.vmap(point, in_axes=(2, 0, 0), out_axes=(2, 0))
+    ref = jax.vmap(point, in_axes=(2, 0, None if uniform_dt else 0), out_axes=(2, 0))
     # two calls, the second from the updated state (Mullins memory, Prony history)
     P_ref, s_ref = ref(F, st, dt)
     P_ref, s_ref = ref(1.1 * F, s_ref, dt)
@@ -55,9 +55,10 @@ def _both(material, dtype, n=64, seed=0):
     return P_ref, s_ref, P, jax.tree_util.tree_map(lambda x: jnp.moveaxis(x, -1, 0), s1)
 
 
+@pytest.mark.parametrize("uniform_dt", [False, True], ids=["dt-per-point", "one-dt"])
 @pytest.mark.parametrize(("label", "material"), MATERIALS, ids=[m[0] for m in MATERIALS])
-def test_scalarised_stress_equals_vmap(label, material, dtype):
-    P_ref, s_ref, P, s = _both(material, dtype)
+def test_scalarised_stress_equals_vmap(label, material, dtype, uniform_dt):
+    P_ref, s_ref, P, s = _both(material, dtype, uniform_dt=uniform_dt)
     eps = np.finfo(dtype).eps
     scale = float(jnp.max(jnp.abs(P_ref)))
     assert scale > 0
@@ -87,3 +88,34 @@ def test_a_primitive_without_a_rule_warns_once_and_raises_for_the_vmap_fallback(
         warnings.simplefilter("error")  # the second time: no warning
         with pytest.raises(Unsupported):
             scalarize(point, ex, 4, name="SortingMaterial")
+
+
+@pytest.mark.parametrize(("label", "material"), MATERIALS, ids=[m[0] for m in MATERIALS])
+def test_the_compiled_stress_does_no_more_arithmetic_than_vmap(label, material):
+    """XLA:CPU fuses each output component (the nine of a stress, each internal variable)
+    with all it depends on, so a value several of them share was recomputed in each: the
+    scalarised viscoelastic stress did 4.7x the flops of the vmap one, a neo-Hookean 2.9x.
+    The scalariser now stores such values first (XLA's own count, float32, one dt)."""
+    if jax.default_backend() != "cpu":
+        pytest.skip("the stored stages are a CPU measure")
+    n, f32 = 512, jnp.float32
+    st = material.init_state((n,), f32)
+
+    def point(F, s, dt):
+        return material.stress(F, s, dt)
+
+    ex = (
+        jax.ShapeDtypeStruct((3, 3), f32),
+        jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape[1:], x.dtype), st),
+        jax.ShapeDtypeStruct((), f32),
+    )
+    fast = scalarize(point, ex, n)
+    F, dt = jnp.ones((3, 3, n), f32), f32(1e-6)
+    st_t = jax.tree_util.tree_map(lambda x: jnp.moveaxis(x, 0, -1), st)
+
+    def flops(f, *args):
+        return jax.jit(f).lower(*args).compile().cost_analysis()["flops"] / n
+
+    ours = flops(fast, F, st_t, dt)
+    ref = flops(jax.vmap(point, in_axes=(2, 0, None), out_axes=(2, 0)), F, st, dt)
+    assert ours <= 1.1 * ref, (ours, ref)

@@ -11,6 +11,14 @@ shape whose entries are the per-element component arrays, each of shape
 fuses into a few long vectorised loops. The arithmetic is the same sequence of
 operations as the point function, so results agree with ``vmap`` to rounding.
 
+The jaxpr is evaluated twice: once on symbolic entries (:class:`_Graph`: each distinct
+elementwise operation one node, with its cost and its uses) and then on the component
+arrays, stage by stage (:meth:`_Graph.emit`): a value that several operations use and
+that costs enough to recompute is computed once and stored before its users
+(:func:`store_values`). XLA:CPU otherwise fuses every output component with everything
+it depends on and recomputes the shared values in each (the viscoelastic stress did
+4.7× the arithmetic of its ``vmap`` form; now 0.9×).
+
 How each primitive is evaluated is one rule table, :data:`RULES` (primitive name
 → rule): structural primitives (slice, transpose, reshape, broadcast, concatenate
 …) only rearrange the entries, ``dot_general`` and the reductions become explicit
@@ -220,20 +228,158 @@ def evaluate(jaxpr, consts, args, backend) -> list:
     return [read(v) for v in jaxpr.outvars]
 
 
-class _JnpBackend:
-    """Elementwise primitives on (n,) component arrays (scalars broadcast to n)."""
+#: Cost of one elementwise primitive in :class:`_Graph` (an add or a multiply is 1).
+_COST = {"div": 4, "rem": 4, "sqrt": 4, "rsqrt": 4, "cbrt": 12, "pow": 12, "exp": 8,
+         "exp2": 8, "expm1": 8, "log": 8, "log1p": 8, "erf": 12, "erfc": 12, "tanh": 10,
+         "logistic": 10, "sin": 10, "cos": 10, "tan": 12, "acos": 12, "asin": 12,
+         "atan": 12, "atan2": 14, "sinh": 12, "cosh": 12}  # fmt: skip
 
-    def __init__(self, n: int) -> None:
-        self.n = n
+#: A value used by two or more operations is computed once and stored when the work that
+#: each further use would otherwise repeat reaches this many cost units (:data:`_COST`).
+MATERIALISE_AT = 4
+
+_OPS = {"add": jnp.add, "mul": jnp.multiply, "max": jnp.maximum, "min": jnp.minimum}
+
+
+def _name(prim) -> str:
+    return prim if isinstance(prim, str) else prim.name
+
+
+def _key(v):
+    """Identity of an operand for common-subexpression elimination."""
+    if isinstance(v, _Node):
+        return ("node", v.seq)
+    a = np.asarray(v)
+    return ("literal", a.dtype.str, a.shape, a.tobytes())
+
+
+class _Node:
+    """One value of the traced point function: a leaf entry or one elementwise operation."""
+
+    __slots__ = ("seq", "prim", "params", "args", "uniform", "uses", "keep", "stage")
+
+    def __init__(self, seq, prim, params, args, uniform):
+        self.seq, self.prim, self.params, self.args = seq, prim, params, args
+        self.uniform, self.uses, self.keep, self.stage = uniform, 0, False, 0
+
+    @property
+    def inputs(self):
+        return [a for a in self.args if isinstance(a, _Node)]
+
+
+class _Graph:
+    """The point function as a graph of elementwise operations on component entries.
+
+    :func:`evaluate` runs the jaxpr with this as its backend, so every entry becomes a
+    :class:`_Node`; equal operations on equal operands are one node (common-subexpression
+    elimination). :meth:`plan` then picks the values to store, and :meth:`emit`
+    computes the graph on component arrays in stages.
+
+    Why stages: XLA:CPU fuses every output component (the nine of a stress, each
+    internal variable) into its own loop together with all it depends on, so a value
+    that several components share is recomputed in each (the viscoelastic stress did
+    ≈ 12× the arithmetic of its formula) and ``optimization_barrier`` does not stop it.
+    A value that is used twice or more and costs at least :data:`MATERIALISE_AT`
+    units to recompute is computed once, in an earlier stage, and read from memory after.
+    """
+
+    def __init__(self) -> None:
+        self.nodes: list[_Node] = []
+        self.memo: dict = {}
+
+    def leaf(self, uniform: bool) -> _Node:
+        node = _Node(len(self.nodes), None, {}, (), uniform)
+        self.nodes.append(node)
+        return node
 
     def apply(self, prim, params, vals):
-        if isinstance(prim, str):
-            return {"add": jnp.add, "mul": jnp.multiply, "max": jnp.maximum,
-                    "min": jnp.minimum}[prim](*vals)  # fmt: skip
-        if any(jnp.ndim(v) == 1 for v in vals):
-            vals = [v if jnp.ndim(v) == 1 else jnp.broadcast_to(jnp.asarray(v), (self.n,))
-                    for v in vals]  # fmt: skip
-        return prim.bind(*[jnp.asarray(v) for v in vals], **params)
+        key = (_name(prim), tuple(sorted((k, repr(v)) for k, v in params.items())),
+               tuple(_key(v) for v in vals))  # fmt: skip
+        node = self.memo.get(key)
+        if node is None:
+            ins = [v for v in vals if isinstance(v, _Node)]
+            node = _Node(len(self.nodes), prim, params, tuple(vals), all(v.uniform for v in ins))
+            self.nodes.append(node)
+            self.memo[key] = node
+        return node
+
+    def plan(self, outputs) -> int:
+        """Count uses from the outputs back, mark the values to store; the number of stages."""
+        live: list[_Node] = []
+        seen: set[int] = set()
+        stack = [v for o in outputs for v in o.ravel() if isinstance(v, _Node)]
+        for v in stack:
+            v.uses += 1
+        while stack:
+            node = stack.pop()
+            if node.seq in seen:
+                continue
+            seen.add(node.seq)
+            live.append(node)
+            for v in node.inputs:
+                v.uses += 1
+                stack.append(v)
+        self.live = sorted(live, key=lambda n: n.seq)
+        eff: dict[int, int] = {}
+        for node in self.live:  # in creation order: inputs first
+            c = _COST.get(_name(node.prim), 1) if node.prim is not None else 0
+            c += sum(eff[v.seq] for v in node.inputs)
+            if node.prim is not None and not node.uniform and node.uses >= 2 \
+                    and c >= MATERIALISE_AT:  # fmt: skip
+                node.keep, c = True, 0
+            eff[node.seq] = 0 if node.uniform else c
+            node.stage = max((v.stage + v.keep for v in node.inputs), default=0)
+        return 1 + max((n.stage for n in self.live), default=0)
+
+    def emit(self, leaves: dict, outputs, n: int, store) -> list:
+        """Compute the live graph stage by stage; ``store`` takes the values a stage keeps."""
+        val: dict[int, Any] = dict(leaves)
+        by_stage: dict[int, list[_Node]] = {}
+        for node in self.live:
+            if node.prim is not None:
+                by_stage.setdefault(node.stage, []).append(node)
+        for stage in sorted(by_stage):
+            kept = []
+            for node in by_stage[stage]:
+                args = [val[a.seq] if isinstance(a, _Node) else a for a in node.args]
+                val[node.seq] = _bind(node.prim, node.params, args, n)
+                if node.keep:
+                    kept.append(node.seq)
+            if kept:
+                for seq, v in zip(kept, store([val[s] for s in kept]), strict=True):
+                    val[seq] = v
+        return [_map_obj(o, lambda v: val[v.seq] if isinstance(v, _Node) else v) for o in outputs]
+
+
+def _bind(prim, params, vals, n):
+    """One elementwise primitive on entries: (n,) component arrays or scalars."""
+    if isinstance(prim, str):
+        return _OPS[prim](*vals)
+    if any(jnp.ndim(v) == 1 for v in vals):
+        vals = [v if jnp.ndim(v) == 1 else jnp.broadcast_to(jnp.asarray(v), (n,)) for v in vals]
+    return prim.bind(*[jnp.asarray(v) for v in vals], **params)
+
+
+def _map_obj(o, f):
+    out = _obj(o.shape)
+    for idx in np.ndindex(o.shape):
+        out[idx] = f(o[idx])
+    return out
+
+
+def store_values(values: list) -> list:
+    """Make XLA compute ``values`` (component arrays) in loops of their own and store them.
+
+    On CPU a ``lax.cond`` on a predicate that XLA cannot fold (true for every
+    non-NaN first entry, and both branches the identity) is a boundary no fusion
+    crosses; on other backends the values pass through unchanged (XLA:GPU fuses
+    siblings into multi-output loops itself, and a conditional would wait on the host).
+    """
+    if not values or jax.default_backend() != "cpu":
+        return values
+    first = values[0]
+    pred = first[0] == first[0]
+    return jax.lax.cond(pred, lambda v: v, lambda v: [x * 1 for x in v], values)
 
 
 _WARNED: set[tuple[str, str]] = set()
@@ -256,6 +402,14 @@ def _to_obj(x):
     out = _obj(x.shape[:-1])
     for idx in np.ndindex(out.shape):
         out[idx] = x[idx]
+    return out
+
+
+def _fill(shape, make):
+    """An object array of ``shape`` with a fresh entry ``make()`` at every index."""
+    out = _obj(tuple(shape))
+    for idx in np.ndindex(out.shape):
+        out[idx] = make()
     return out
 
 
@@ -283,12 +437,24 @@ def scalarize(fn, example_args: tuple, n: int, name: str | None = None) -> Any:
         _warn_fallback(name or getattr(fn, "__name__", "function"), str(exc))
         raise
     out_shape = jax.eval_shape(fn, *example_args)
-    backend = _JnpBackend(n)
+    ex_leaves = jax.tree_util.tree_leaves(example_args)
 
     def g(*args):
         leaves = jax.tree_util.tree_leaves(args)
-        objs = [_to_obj(x) for x in leaves]
-        outs = evaluate(closed.jaxpr, closed.consts, objs, backend)
+        # a leaf of its example's own shape (no element axis) is the same for every
+        # element: its entries stay 0-d, so what depends on it alone is computed once
+        uniform = [jnp.ndim(x) == len(e.shape) for x, e in zip(leaves, ex_leaves, strict=True)]
+        graph = _Graph()
+        sym = [_fill(e.shape, lambda u=u: graph.leaf(u))
+               for e, u in zip(ex_leaves, uniform, strict=True)]  # fmt: skip
+        outs = [np.asarray(o, dtype=object) for o in
+                evaluate(closed.jaxpr, closed.consts, sym, graph)]  # fmt: skip
+        graph.plan(outs)
+        values = {}
+        for x, so in zip(leaves, sym, strict=True):
+            for idx in np.ndindex(so.shape):
+                values[so[idx].seq] = x[idx]  # (n,) entry, or a 0-d one for a uniform leaf
+        outs = graph.emit(values, outs, n, store_values)
         flat_out, tree = jax.tree_util.tree_flatten(out_shape)
         res = [_from_obj(o, n, s.dtype) for o, s in zip(outs, flat_out, strict=True)]
         return jax.tree_util.tree_unflatten(tree, res)

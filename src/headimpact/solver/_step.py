@@ -151,10 +151,12 @@ def _group_stress(ph: Physics, F, mat_states, dt):
 
     The material point function is evaluated on component arrays over the
     trailing point axis (:func:`~headimpact.solver._scalarize.scalarize`: 3×3
-    products become elementwise sums, ≈ 10 % of the step faster on CPU than
-    ``vmap``), falling back to ``vmap`` over that axis for a material using a
-    primitive the scalariser does not handle (with a warning, once). Material
-    states keep their leading point axis.
+    products become elementwise sums, and a value the components share is computed
+    once: XLA's count of the compiled stress is 0.7–0.9× the ``vmap`` one), falling
+    back to ``vmap`` over that axis for a material using a primitive the scalariser
+    does not handle (with a warning, once). The time increment is one value for every point, so what
+    depends on it alone (a Prony branch's decay) is computed once. Material states
+    keep their leading point axis.
     """
     n_el = ph.groups[-1].stop
     nq = ph.element.n_points
@@ -162,7 +164,7 @@ def _group_stress(ph: Physics, F, mat_states, dt):
     for g, Fg, st in zip(ph.groups, _group_points(F, ph.groups, nq, n_el), mat_states,
                          strict=True):  # fmt: skip
         n = Fg.shape[-1]
-        dtn = jnp.broadcast_to(jnp.asarray(dt, F.dtype), (n,))
+        dtn = jnp.asarray(dt, F.dtype)  # one value for every point: scalarised once
         point = partial(_point_stress, g.material)
         try:
             ex = (
@@ -175,7 +177,7 @@ def _group_stress(ph: Physics, F, mat_states, dt):
             P, st_new = fn(Fg, st_t, dtn)
             st_new = jax.tree_util.tree_map(lambda x: jnp.moveaxis(x, -1, 0), st_new)
         except Unsupported:
-            fn = jax.vmap(point, in_axes=(2, 0, 0), out_axes=(2, 0))
+            fn = jax.vmap(point, in_axes=(2, 0, None), out_axes=(2, 0))
             P, st_new = fn(Fg, st, dtn)
         Ps.append(P.astype(F.dtype))
         new.append(st_new)
@@ -276,7 +278,9 @@ def make_step(ph: Physics, driven):
             f_b = -m * (a[:, None] + _cross(al, r) + _cross(om, _cross(om, r)))
             w = dt_bar * om
             rhs = v0 + dt_bar * (f_b - f_int) / m - _cross(w, v0)
-            wr = jnp.sum(w[:, None] * rhs, axis=0)
+            # w·rhs written out: a sum over the small axis compiles on XLA:CPU into a
+            # YNNPACK reduction that took ≈ 40 % of the step (benchmarks/NOTES.md)
+            wr = w[0] * rhs[0] + w[1] * rhs[1] + w[2] * rhs[2]
             v_int = (rhs - _cross(w, rhs) + w[:, None] * wr) / (1.0 + jnp.sum(w * w))
         else:
             f_b = jnp.zeros_like(f_int)
