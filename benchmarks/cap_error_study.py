@@ -21,6 +21,13 @@ Option sets (``--sets``):
     uv run python benchmarks/cap_error_study.py --out /work/runs/caperr --res 10,8,6 \\
         --variants he,mullins --axes coronal,sagittal,axial --sets ref,cap --jobs 2
     uv run python benchmarks/cap_error_study.py --out /work/runs/caperr --table
+    uv run python benchmarks/cap_error_study.py --out benchmarks/cap_error --budget \\
+        src/headimpact/materials/data/wave_speed_cap_budget.toml
+
+``--budget`` writes the error budget the built-in studies' default cap follows (issue 18
+§4): per resolution and table case (variant, axis of the shipped discretization table),
+the cap's largest change of CMPS95, CSDM15 and CMPSR95 over the cycles against a third of
+that mesh's distance to the extrapolated limit (``metrics/data/discretization.toml``).
 """
 
 from __future__ import annotations
@@ -49,6 +56,8 @@ def _parse(argv):
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--table", action="store_true", help="print the comparison table only")
     p.add_argument("--beside", default="not stated", help="what else ran on the machine")
+    p.add_argument("--budget", help="write the cap's error budget (TOML) to this path")
+    p.add_argument("--budget-set", default="cap", help="the capped set the budget is for")
     return p.parse_args(argv)
 
 
@@ -166,6 +175,11 @@ def main(argv=None) -> int:
     if args.table:
         print(table(out))
         return 0
+    if args.budget:
+        text = budget(out, args.budget_set)
+        Path(args.budget).write_text(text)
+        print(text)
+        return 0
     todo = []
     for res in (float(r) for r in args.res.split(",")):
         for variant in args.variants.split(","):
@@ -241,6 +255,72 @@ def table(out: Path) -> str:
             f"- `{opt}` vs `ref`, worst over all cases: |ΔCMPS95| {w[0]:.2f} %, |ΔCSDM15| "
             f"{w[1]:.3f}, |ΔCMPSR95| {w[2]:.2f} %, max |ΔMPS95(t)| {100 * w[3]:.1f} % of the peak"
         )
+    return "\n".join(lines)
+
+
+#: cycles.csv-style metric -> (table metric, relative?)
+_BUDGET_METRICS = {"cmps95": True, "csdm15": False, "cmpsr95": True}
+
+
+def budget(out: Path, capped: str = "cap") -> str:
+    """The cap's error budget as TOML: every (resolution, table case, metric) measured."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+    from headimpact.metrics._discretization import discretization_table
+
+    cases = {}
+    for p in sorted(out.glob("*.json")):
+        r = json.loads(p.read_text())
+        if r["status"] == "ok":
+            cases[(r["res_mm"], r["variant"], r["axis"], r["set"])] = r
+    table_rows = discretization_table()["row"]
+    lines = [
+        "# The wave-speed cap's error budget (issue 18 §4), written by",
+        "# `benchmarks/cap_error_study.py --budget` from the case files in benchmarks/cap_error/",
+        "# and the shipped discretization table (metrics/data/discretization.toml).",
+        "#",
+        "# Built-in head (voxel CSF, c3d8r, membranes as meshed), the paper's single-axis",
+        "# loading (MMA mean peaks, 15 ms half-sine, 200 ms rest), 2 cycles, float32, adaptive",
+        "# step. change = the largest |capped - uncapped| over the cycles (percent of the",
+        "# uncapped value for CMPS95 and CMPSR95, absolute for CSDM15); distance = |deviation",
+        "# from the limit| of that mesh in the table (cycle 1, the capped model). The built-in",
+        "# studies cap the wave speed (wave_speed_cap_m_s = -2) at a resolution where every",
+        "# table case has every metric within change <= distance / 3.",
+        "",
+        "[meta]",
+        f'set = "{capped}"',
+        'rule = "change <= distance / 3 for CMPS95, CSDM15 and CMPSR95 on every table case"',
+        'source = "benchmarks/cap_error/*.json; benchmarks/NOTES.md, wave-speed cap by an error '
+        'budget"',
+        "",
+    ]
+    for (res, var, axis, opt), r in sorted(cases.items()):
+        if opt != capped or (res, var, axis, "ref") not in cases:
+            continue
+        ref = cases[(res, var, axis, "ref")]
+        for metric, relative in _BUDGET_METRICS.items():
+            found = [t for t in table_rows if t["mesh"] == "voxels" and t["element"] == "c3d8r"
+                     and abs(t["resolution_mm"] - res) < 1e-9 and t["variant"] == var
+                     and t["axis"] == axis and t["metric"] == metric]  # fmt: skip
+            if not found:
+                continue
+            changes = []
+            for c0, c1 in zip(ref["cycles"], r["cycles"], strict=True):
+                d = c1[metric] - c0[metric]
+                changes.append(abs(100 * d / c0[metric]) if relative else abs(d))
+            dist = abs(found[0]["deviation"]) * (100 if relative else 1)
+            lines += [
+                "[[row]]",
+                f"resolution_mm = {res:g}",
+                f'variant = "{var}"',
+                f'axis = "{axis}"',
+                f'metric = "{metric}"',
+                f'unit = "{"percent" if relative else "volume fraction"}"',
+                f"change = {max(changes):.4g}",
+                f"change_per_cycle = [{', '.join(f'{c:.4g}' for c in changes)}]",
+                f"distance = {dist:.4g}",
+                f"ok = {'true' if max(changes) <= dist / 3 else 'false'}",
+                "",
+            ]
     return "\n".join(lines)
 
 

@@ -207,3 +207,17 @@ def test_slice_image_orientation(plane):
         assert image[0, 2] > image[-1, 2]
     if plane == "coronal":  # superior up
         assert image[0, 2] > image[-1, 2]
+
+
+def test_the_report_gives_the_cap_against_its_error_budget(tmp_path):
+    """A capped run's report says what the cap changes and the mesh's own error beside it."""
+    from headimpact.metrics import cap_budget
+
+    res = _synthetic()
+    res.provenance["wave_speed_cap_m_s"] = 325.17
+    res.provenance["wave_speed_cap_budget"] = cap_budget(6.0).as_dict()
+    text = write_report(res, tmp_path).read_text()
+    assert "wave-speed cap" in text and "by the error budget: at 6 mm" in text
+    res.provenance.pop("wave_speed_cap_budget")  # set in the study file: looked up
+    text = write_report(res, tmp_path).read_text()
+    assert "325.2 m/s, set in the study file" in text

@@ -10,7 +10,13 @@ constants live in ``metrics/data/*.toml`` with their sources and confidence.
 """
 
 from headimpact.metrics._cora import CoraResult, cora, cora_parameters, iso_rating
-from headimpact.metrics._discretization import ErrorBar, discretization_table, error_bars
+from headimpact.metrics._discretization import (
+    CapBudget,
+    ErrorBar,
+    cap_budget,
+    discretization_table,
+    error_bars,
+)
 from headimpact.metrics._kinematic import (
     bric,
     cycle_peaks,
@@ -59,7 +65,9 @@ from headimpact.metrics._volume import (
 )
 
 __all__ = [
+    "CapBudget",
     "ErrorBar",
+    "cap_budget",
     "error_bars",
     "discretization_table",
     # strain and strain rate

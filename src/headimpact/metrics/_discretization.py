@@ -22,7 +22,8 @@ from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 
-__all__ = ["ErrorBar", "error_bars", "discretization_table", "PAPER_METRICS", "TABLE_LOADING"]
+__all__ = ["ErrorBar", "error_bars", "discretization_table", "PAPER_METRICS", "TABLE_LOADING",
+           "CapBudget", "cap_budget"]  # fmt: skip
 
 #: cycles.csv column -> (table metric, display name).
 PAPER_METRICS = {
@@ -159,3 +160,91 @@ def error_bars(cycles: list[dict], *, builtin: bool, mesh: str, rows: int, eleme
         statement += " This run uses its own segmentation: the table does not apply to it."
     return {"statement": statement, "source": meta["source"],
             "entries": [e.as_dict() for e in entries]}  # fmt: skip
+
+
+@lru_cache(maxsize=1)
+def _cap_budget_table() -> dict:
+    text = (
+        resources.files("headimpact.metrics")
+        .joinpath("data/wave_speed_cap_budget.toml")
+        .read_text()
+    )
+    return tomllib.loads(text)
+
+
+#: The budget's metrics: (name, unit word, format).
+_BUDGET_SHOWN = {"cmps95": ("CMPS95", "%"), "csdm15": ("CSDM15", ""), "cmpsr95": ("CMPSR95", "%")}
+
+
+@dataclass(frozen=True)
+class CapBudget:
+    """The wave-speed cap against the mesh's own error at one resolution (built-in head).
+
+    Attributes
+    ----------
+    resolution_mm : float
+    applies : bool
+        Every case of the discretization table at this resolution has every metric's
+        change by the cap within a third of the mesh's distance to the limit.
+    worst : dict
+        metric -> (largest change over the cases, smallest third of the distance), in
+        percent (CMPS95, CMPSR95) or volume fraction (CSDM15).
+    text : str
+        One sentence for the README and the report, with both numbers per metric.
+    """
+
+    resolution_mm: float
+    applies: bool
+    worst: dict
+    text: str
+
+    def as_dict(self) -> dict:
+        """Plain-Python fields (JSON)."""
+        worst = {k: list(v) for k, v in self.worst.items()}
+        return {"resolution_mm": self.resolution_mm, "applies": self.applies, "worst": worst,
+                "text": self.text}  # fmt: skip
+
+
+def cap_budget(resolution_mm: float) -> CapBudget:
+    """The cap's error budget at ``resolution_mm`` (``metrics/data/wave_speed_cap_budget.toml``).
+
+    The rule (issue 18 §4): the cap ('auto', the membranes' c_d) is the built-in studies'
+    default at a resolution where, on every case the discretization table has there, its
+    change of CMPS95, CSDM15 and CMPSR95 (largest over two cycles, against the uncapped
+    run) is at most a third of that mesh's distance to the extrapolated limit. A
+    resolution without a measured budget does not qualify.
+    """
+    rows = [r for r in _cap_budget_table().get("row", [])
+            if abs(r["resolution_mm"] - resolution_mm) < 1e-9]  # fmt: skip
+    table = {(r["variant"], r["axis"]) for r in discretization_table()["row"]
+             if r["mesh"] == "voxels" and r["element"] == "c3d8r"
+             and abs(r["resolution_mm"] - resolution_mm) < 1e-9}  # fmt: skip
+    have = {(r["variant"], r["axis"], r["metric"]) for r in rows}
+    complete = bool(table) and all((v, a, m) in have for v, a in table for m in _BUDGET_SHOWN)
+    applies = complete and all(r["ok"] for r in rows)
+    worst = {}
+    for m in _BUDGET_SHOWN:
+        mine = [r for r in rows if r["metric"] == m]
+        if mine:
+            worst[m] = (max(r["change"] for r in mine), min(r["distance"] for r in mine) / 3)
+    if not rows:
+        text = (f"the wave-speed cap's change of the metrics was not measured at "
+                f"{resolution_mm:g} mm: the built-in studies run it uncapped")  # fmt: skip
+    else:
+        parts = []
+        for m, (change, third) in worst.items():
+            name, unit = _BUDGET_SHOWN[m]
+            fmt = ".2f" if unit else ".3f"
+            u = f" {unit}" if unit else ""
+            parts.append(f"{name} by ≤ {change:{fmt}}{u} (budget {third:{fmt}}{u})")
+        if applies:
+            verdict = "within the budget, so the built-in studies cap"
+        elif not complete:
+            verdict = "not measured on every table case, so the built-in studies do not cap"
+        else:
+            verdict = "not within the budget on every case, so the built-in studies do not cap"
+        n_cases = len({(r["variant"], r["axis"]) for r in rows})
+        text = (f"at {resolution_mm:g} mm the wave-speed cap changes {', '.join(parts)} over "
+                f"{n_cases} of the {len(table)} table cases and two cycles (budget: a third of "
+                f"this mesh's distance to the extrapolated limit): {verdict}")  # fmt: skip
+    return CapBudget(resolution_mm, applies, worst, text)

@@ -211,6 +211,7 @@ def _model_summary(results) -> list[tuple[str, str]]:
             "bulk moduli used",
             (f"wave speed capped at {cap:.4g} m/s: " if cap else "as given: ") + (bulk or "?"),
         ),
+        ("wave-speed cap", _cap_words(p, head, cap)),
         ("time step", ", ".join(dts) or "?"),
         ("cycle maxima", str(p.get("maxima_sampling", "every step"))),
         ("steps (all runs)", str(p.get("steps", "?"))),
@@ -222,6 +223,21 @@ def _model_summary(results) -> list[tuple[str, str]]:
         ("headimpact version", str(p.get("version", "?"))),
         ("git revision", str(p.get("git_revision") or "not available")),
     ]
+
+
+def _cap_words(p: dict, head: dict, cap) -> str:
+    """The cap and what it costs against the mesh's own error (issue 18 §4)."""
+    record = p.get("wave_speed_cap_budget")
+    if record is not None:
+        return "by the error budget: " + record["text"]
+    if not cap:
+        return "off"
+    if head.get("source") != "builtin":
+        return (f"{cap:.4g} m/s, set in the study file (its error budget was measured on the "
+                "built-in head only)")  # fmt: skip
+    from headimpact.metrics import cap_budget
+
+    return f"{cap:.4g} m/s, set in the study file; " + cap_budget(head["resolution_mm"]).text
 
 
 _ATHLETE_VIEW = (

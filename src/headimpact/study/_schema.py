@@ -185,9 +185,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "wave_speed_cap_m_s": Key(
             "float",
             0.0,
-            low=-1.0,
+            low=-2.0,
             high=1e5,
-            doc="cap the dilatational speed of nearly incompressible tissue, m/s; 0 off, -1 auto",
+            doc="cap the dilatational speed of nearly incompressible tissue, m/s; 0 off, -1 auto "
+            "(the membranes' c_d), -2 by the error budget (auto where its measured change of "
+            "the metrics is within a third of the mesh's own error: README)",
         ),
     },
     "output": {

@@ -23,7 +23,7 @@ from headimpact.study.plan._head import study_head
 from headimpact.study.plan._impact_log import intact_cases
 from headimpact.study.plan._layer import layer_variants
 from headimpact.study.plan._membranes import membrane_variants
-from headimpact.study.plan._solver import solver_options
+from headimpact.study.plan._solver import cap_by_budget, solver_options
 from headimpact.study.plan._variants import head_densities, study_variants
 
 __all__ = ["plan_study", "physics_config", "git_revision"]
@@ -51,7 +51,8 @@ def plan_study(config: dict, out: str | Path, *, resume: bool, threads: str,
     cases = loading_cases(config)  # bad input files fail first
     variants = study_variants(config)
     densities = head_densities(config, variants)  # variants disagreeing on a density fail
-    options = solver_options(config["solver"])
+    cap, cap_record = cap_by_budget(config["solver"], config["head"])
+    options = solver_options({**config["solver"], "wave_speed_cap_m_s": cap})
     head, digest, head_expect = study_head(config["head"], out, densities)
     variants, membranes = membrane_variants(
         variants, head.mesh, config["head"]["membrane_stiffness"]
@@ -68,7 +69,10 @@ def plan_study(config: dict, out: str | Path, *, resume: bool, threads: str,
         "threads": threads,
         "sample_strains": config["loading"]["type"] == "measured",
     }
-    physics = physics_config(config)
+    # the resolved cap: a budget table that changes between sessions must not change a
+    # study's physics on resume (the checkpoints then name the differing key)
+    physics = physics_config({**config, "solver": {**config["solver"],
+                                                   "wave_speed_cap_m_s": cap}})  # fmt: skip
     n_elements = int(head.mesh.n_elements)
 
     def spec(variant: str, case: LoadingCase, role: str = MAIN) -> RunSpec:
@@ -94,6 +98,8 @@ def plan_study(config: dict, out: str | Path, *, resume: bool, threads: str,
         "out_dir": str(out),
         "resumed": bool(resume),
     }
+    if cap_record is not None:
+        provenance["wave_speed_cap_budget"] = cap_record
     if membranes:
         provenance["membranes"] = membranes
     if layer:
