@@ -303,8 +303,8 @@ class _Graph:
             self.memo[key] = node
         return node
 
-    def plan(self, outputs) -> int:
-        """Count uses from the outputs back, mark the values to store; the number of stages."""
+    def plan(self, outputs) -> None:
+        """Count uses from the outputs back and mark the values to store (and their stages)."""
         live: list[_Node] = []
         seen: set[int] = set()
         stack = [v for o in outputs for v in o.ravel() if isinstance(v, _Node)]
@@ -329,7 +329,6 @@ class _Graph:
                 node.keep, c = True, 0
             eff[node.seq] = 0 if node.uniform else c
             node.stage = max((v.stage + v.keep for v in node.inputs), default=0)
-        return 1 + max((n.stage for n in self.live), default=0)
 
     def emit(self, leaves: dict, outputs, n: int, store) -> list:
         """Compute the live graph stage by stage; ``store`` takes the values a stage keeps."""
@@ -395,14 +394,6 @@ def _warn_fallback(name: str, primitive: str) -> None:
             RuntimeWarning,
             stacklevel=3,
         )
-
-
-def _to_obj(x):
-    """(*shape, n) array → object array of shape ``shape`` of (n,) entries."""
-    out = _obj(x.shape[:-1])
-    for idx in np.ndindex(out.shape):
-        out[idx] = x[idx]
-    return out
 
 
 def _fill(shape, make):
