@@ -131,7 +131,13 @@ def main(argv=None) -> int:
         mesh = sphere_phantom(h, radius)
     kw = {} if args.element is None else {"element": args.element}
     solver = Solver(mesh, materials, None, dtype=args.precision, **kw)
-    state = solver.init(u0=1e-4 * np.sin(mesh.nodes / radius * 3.0))
+    # free vibration from a smooth 0.1 mm field on the deformable nodes only: the rigid
+    # skull's nodes are held at zero, so a displacement there would be undone in one step
+    # (a 16 m/s kick at the skull that sheared the CSF until the fixed step was unstable:
+    # the head went non-finite between 1000 and 3000 steps)
+    u0 = 1e-4 * np.sin(mesh.nodes / radius * 3.0)
+    u0[np.asarray(mesh.skull_nodes, dtype=bool)] = 0.0
+    state = solver.init(u0=u0)
     setup = time.perf_counter() - t0
     n, dt = args.steps, solver.dt
     state, rec = solver.run_chunk(state, n, dt)  # compile + warm up
@@ -171,6 +177,10 @@ def main(argv=None) -> int:
     }
     json.dump(out, sys.stdout)
     print()
+    if not out["finite"]:
+        print("throughput: the run went non-finite; its rate is not a valid measurement",
+              file=sys.stderr)  # fmt: skip
+        return 1
     return 0
 
 
