@@ -9,10 +9,21 @@ switches x64 on for that test only (the fixture below resets it afterwards).
 import os
 import tempfile
 
-# Worker processes of the tests' Dask clusters inherit this: they share one persistent
-# compilation cache with each other and with the test process (set before JAX starts).
+# One persistent compilation cache for the whole session (set before JAX starts): the
+# pytest-xdist workers, the studies' worker processes (--jobs, Dask) and the CLI
+# subprocesses all inherit it, so a program compiled in one process is loaded by the
+# others. Compilation is most of the suite's time (the tiny study: 41 s cold, 18 s from
+# the cache). A test module must not point JAX at a cache of its own.
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="headimpact-jax-"))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+# Each xdist worker has about one core of its own, so it runs XLA single-threaded as a
+# study's --jobs worker does, and with the same XLA_FLAGS (the cache key includes them):
+# the worker processes of the --jobs and Dask tests then load what the test process
+# compiled. Under `-n 0` (one process) the suite runs on every core, as `headimpact run`.
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    from headimpact.study.execute._threads import worker_environment
+
+    os.environ.update(worker_environment())
 
 import jax  # noqa: E402
 import numpy as np  # noqa: E402

@@ -4,14 +4,13 @@ The tiny built-in study is a 6 mm voxel sphere phantom (brain in CSF in a
 rigid shell), two identical short sagittal cycles, Mullins vs HE. Building the
 solver (stable step, JIT compilation) dominates its cost; the runner keeps the
 solvers of the last study in memory, so the runs below after the first reuse
-them (and JAX's persistent compilation cache helps across processes).
+them (and the suite's one persistent compilation cache, tests/conftest.py, helps
+across processes).
 """
 
 import csv
 import json
-import tempfile
 
-import jax
 import meshio
 import numpy as np
 import pytest
@@ -21,8 +20,6 @@ from headimpact.errors import CheckpointError, ConfigError
 from headimpact.study import RunRecord, StudyResults, load_config, run_study
 from headimpact.study.finalise import CYCLE_COLUMNS
 
-jax.config.update("jax_compilation_cache_dir", tempfile.mkdtemp(prefix="headimpact-jax-"))
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 #: |CMPS95(2)/CMPS95(1) - 1| of the damage-free HE brain under identical cycles. The
 #: phantom's brain sphere keeps ringing through the tiny study's 6 ms rest (only the
@@ -396,13 +393,13 @@ def test_ctrl_c_of_a_parallel_study_keeps_the_cycles_and_resumes(tiny, tmp_path)
     import time
     from importlib import resources
 
-    # the tiny study with 6 cycles instead of 2: after the first checkpoint there are
-    # still five cycles a run to interrupt (with 2 an idle machine finished the study
-    # before the signal arrived)
+    # the tiny study with 4 cycles instead of 2: after the first checkpoint there are
+    # still three cycles a run (≈ 1.5 s each) to interrupt, the signal follows within
+    # 50 ms (with 2 an idle machine finished the study before the signal arrived)
     text = resources.files("headimpact.study").joinpath("data/tiny.toml").read_text()
     assert "cycles = 2\n" in text
-    study = tmp_path / "tiny6.toml"
-    study.write_text(text.replace("cycles = 2\n", "cycles = 6\n"))
+    study = tmp_path / "tiny4.toml"
+    study.write_text(text.replace("cycles = 2\n", "cycles = 4\n"))
     out = tmp_path / "jobs-sigint"
     code = "import sys; from headimpact.cli import main; sys.exit(main(sys.argv[1:]))"
     argv = [sys.executable, "-c", code, "run", str(study), "--out", str(out), "--jobs", "2",
@@ -425,8 +422,8 @@ def test_ctrl_c_of_a_parallel_study_keeps_the_cycles_and_resumes(tiny, tmp_path)
     # in test_parallel_jobs_give_the_same_results_and_resume_a_sequential_run)
     assert main(["run", str(study), "--out", str(out), "--resume", "--quiet"]) == 0
     rows, want = _rows(out / "cycles.csv"), _rows(tiny / "cycles.csv")
-    assert sorted({int(r["cycle"]) for r in rows}) == [1, 2, 3, 4, 5, 6]
-    # the first two of six identical cycles are the tiny study's two
+    assert sorted({int(r["cycle"]) for r in rows}) == [1, 2, 3, 4]
+    # the first two of four identical cycles are the tiny study's two
     first = {(r["variant"], r["cycle"]): float(r["cmps95"]) for r in rows if int(r["cycle"]) <= 2}
     assert first == pytest.approx({(w["variant"], w["cycle"]): float(w["cmps95"]) for w in want},
                                   rel=1e-4)  # fmt: skip
