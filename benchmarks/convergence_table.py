@@ -136,8 +136,19 @@ def package_table(rows: list[dict], reference: tuple[str, str] | None = None) ->
     Relative deviations (fraction of the limit) for CMPS95, CMPSR95 and peak MPS95;
     absolute for CSDM15 (a volume fraction). ``bracket`` is the limit's own
     uncertainty in the same unit.
+
+    A row of another mesh kind than the one its limit comes from is left out (a
+    resolved-CSF run while only the voxels have a limit): the two kinds mesh the CSF
+    layer differently (one voxel against the anatomical 3 mm, brain nodes tied to the
+    dura or not), so the other kind's limit is not shown as that run's error; such a
+    run's report says its mesh was not measured. Other elements of the same mesh kind
+    are kept (the element does not change the model's limit).
     """
     lim = limits(rows, reference)
+    same = [r for r in rows
+            if (L := lim.get((r["variant"], r["axis"], "cmps95"))) is None
+            or L["mesh"] == r["mesh"]]  # fmt: skip
+    rows = same
     out = [
         "# Expected discretization error of the paper's metrics on the built-in head, per",
         "# (mesh, element, resolution, variant, axis): one 215 ms cycle, MMA mean peak",
