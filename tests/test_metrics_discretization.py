@@ -44,7 +44,10 @@ def test_a_run_in_the_table_gets_its_deviation_and_source():
     "change, words",
     [
         ({"resolution_mm": 5.0}, "at 5 mm c3d8r (voxel CSF) was not measured"),
-        ({"element": "hex8-sri"}, "was not measured"),
+        (
+            {"element": "hex8-sri", "resolution_mm": 4.0},
+            "at 4 mm hex8-sri (voxel CSF) was not measured",
+        ),
         ({"loading": {**LOADING, "pulse_ms": 10.0}}, "the table was measured for single"),
         ({"builtin": False}, "measured on the built-in head, not this segmentation"),
         ({"mesh": "resolved", "rows": 7}, "CSF resolved in 7 rows"),

@@ -20,7 +20,6 @@ from headimpact.errors import CheckpointError, ConfigError
 from headimpact.study import RunRecord, StudyResults, load_config, run_study
 from headimpact.study.finalise import CYCLE_COLUMNS
 
-
 #: |CMPS95(2)/CMPS95(1) - 1| of the damage-free HE brain under identical cycles. The
 #: phantom's brain sphere keeps ringing through the tiny study's 6 ms rest (only the
 #: CSF is viscous), so cycle 2 starts from residual motion: measured -12 %.
