@@ -145,10 +145,9 @@ def package_table(rows: list[dict], reference: tuple[str, str] | None = None) ->
     are kept (the element does not change the model's limit).
     """
     lim = limits(rows, reference)
-    same = [r for r in rows
+    rows = [r for r in rows
             if (L := lim.get((r["variant"], r["axis"], "cmps95"))) is None
             or L["mesh"] == r["mesh"]]  # fmt: skip
-    rows = same
     out = [
         "# Expected discretization error of the paper's metrics on the built-in head, per",
         "# (mesh, element, resolution, variant, axis): one 215 ms cycle, MMA mean peak",
