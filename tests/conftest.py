@@ -19,7 +19,9 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 # Each xdist worker has about one core of its own, so it runs XLA single-threaded as a
 # study's --jobs worker does, and with the same XLA_FLAGS (the cache key includes them):
 # the worker processes of the --jobs and Dask tests then load what the test process
-# compiled. Under `-n 0` (one process) the suite runs on every core, as `headimpact run`.
+# compiled. Under `-n 0` (one process) the suite runs on every core, as `headimpact run`;
+# only there do the --jobs and Dask tests compare a multi-threaded in-process run with
+# single-threaded workers (under xdist both sides are single-threaded).
 if os.environ.get("PYTEST_XDIST_WORKER"):
     from headimpact.study.execute._threads import worker_environment
 
@@ -44,6 +46,14 @@ def _has_gpu() -> bool:
 
 
 def pytest_collection_modifyitems(config, items):
+    # every test module is imported by now: none may have moved JAX to a cache of its own
+    # (one did, and every xdist worker then compiled the whole suite for itself)
+    cache = jax.config.jax_compilation_cache_dir
+    if cache != os.environ["JAX_COMPILATION_CACHE_DIR"]:
+        raise pytest.UsageError(
+            f"a test module set jax_compilation_cache_dir = {cache!r}; the suite shares "
+            f"{os.environ['JAX_COMPILATION_CACHE_DIR']!r} (tests/conftest.py): remove the override"
+        )
     skip_slow = pytest.mark.skip(reason="slow: use --runslow")
     skip_gpu = pytest.mark.skip(reason="no GPU")
     gpu = _has_gpu()
