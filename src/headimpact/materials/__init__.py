@@ -16,6 +16,7 @@ from headimpact.materials._base import (
     Hyperelastic,
     Material,
     kinematics,
+    tension_share,
 )
 from headimpact.materials._capping import (
     CappedMaterial,
@@ -58,6 +59,7 @@ __all__ = [
     "cap_layer",
     "auto_wave_speed_cap",
     "kinematics",
+    "tension_share",
     "NeoHooke",
     "OgdenRoxburgh",
     "MullinsState",

@@ -24,6 +24,7 @@ __all__ = [
     "kinematics",
     "check_positive",
     "dev",
+    "tension_share",
 ]
 
 State = Any  # a pytree of arrays with leading batch shape (...)
@@ -232,3 +233,33 @@ class Wrapper:
                 f"{type(base).__name__}.abaqus_keywords(self) -> list[str]"
             )
         return list(base.abaqus_keywords())
+
+
+def tension_share(material: Any) -> float:
+    r"""Share of a material's P-wave modulus that can stiffen in tension, for the adaptive step.
+
+    The solver bounds how much an element's critical frequency² has grown since
+    the start by the geometric ratios of its mean deformation gradient
+    (:func:`headimpact.solver._kernel.stiffening`): :math:`\mathrm{tr}(C^{-1}M)/\mathrm{tr}\,M`
+    for a modulus that acts through J and the cofactor (a volumetric energy
+    W_vol(J): it stiffens in compression and where a thin element tilts), and
+    :math:`\mathrm{tr}(CM)/\mathrm{tr}\,M` for one that acts through the stretches,
+    as St Venant–Kirchhoff's does in tension. This returns the part s of the
+    undeformed P-wave modulus K + 4μ/3 that takes the second:
+
+    - a decoupled hyperelastic model (:class:`Hyperelastic`, or a damage or
+      viscous wrapper around one): its deviatoric share
+      :math:`s = \tfrac43\mu / (K + \tfrac43\mu)`, K acting through J alone;
+    - any other model (St Venant–Kirchhoff, a user's material): s = 1, the whole
+      modulus (the bound before this share existed).
+
+    For the nearly incompressible brain and CSF s is 10⁻⁵–10⁻³, so a sheared
+    thin CSF row, whose tr(CM) grows like 1 + γ² while its dilatational
+    frequency does not, no longer shortens the step (``benchmarks/NOTES.md``,
+    "The step of a resolved CSF layer").
+    """
+    base = material.base if isinstance(material, Wrapper) else material
+    if not isinstance(base, Hyperelastic):
+        return 1.0
+    mu, bulk = float(material.shear_modulus), float(material.bulk_modulus)
+    return (4.0 * mu / 3.0) / (bulk + 4.0 * mu / 3.0)

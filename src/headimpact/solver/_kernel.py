@@ -131,17 +131,32 @@ def log_strain_max(H):
     return 0.5 * jnp.log1p(lam)
 
 
-def stiffening(H, B):
+def stiffening(H, B, share):
     r"""How much stiffer each element is than undeformed, for the stable step, (n_el,).
 
     The largest eigenvalue of a one-point hexahedron's dilatational stiffness is
     :math:`V K \sum_a |F^{-T} B_a|^2 = V K\,\mathrm{tr}(C^{-1} M)` with
     :math:`M = \sum_a B_a \otimes B_a` (the bulk term of the tangent at J ≈ 1), so
-    its frequency² grows by :math:`r = \mathrm{tr}(C^{-1}M)/\mathrm{tr}\,M` when the
-    element is compressed or sheared; a St Venant–Kirchhoff membrane stiffens in
-    tension instead, as :math:`\mathrm{tr}(CM)/\mathrm{tr}\,M`. Returns the larger
-    of the two. Scaling the assembled critical frequency by :math:`\sqrt{\max_e r_e}`
-    is conservative: a mode localised on one stiffened element has about 1/8 of the
+    its frequency² grows by :math:`r_v = \mathrm{tr}(C^{-1}M)/\mathrm{tr}\,M` when the
+    element is compressed, or when a thin element tilts; a St Venant–Kirchhoff
+    membrane stiffens in tension instead, as :math:`r_t = \mathrm{tr}(CM)/\mathrm{tr}\,M`.
+    With s = ``share`` (n_el,) the part of the element's P-wave modulus that can
+    stiffen like the second (:func:`headimpact.materials.tension_share`: 1 for
+    St Venant–Kirchhoff, the deviatoric share 4μ/3 / (K + 4μ/3) for a decoupled
+    hyperelastic material),
+
+    .. math:: r = (1 - s)\,r_v\,\max\!\left(1,\; J^2 + 2J|J - 1|\right)
+              + s\,\max(r_v, r_t)\,\bar I_1/3,\qquad \bar I_1 = J^{-2/3}\,\mathrm{tr}\,C.
+
+    The volumetric factor is that of :math:`W_{vol} = \tfrac K2 (J-1)^2` away from
+    J = 1 (its reference stiffness :math:`p'\,(\mathrm{cof}:G)^2` carries J², the
+    pressure p = K(J − 1) adds an initial-stress stiffness ≤ 2|p| J); Ī₁/3 ≥ 1
+    covers the growth of a neo-Hookean isochoric tangent. r = 1 undeformed. A thin
+    row sheared along its plane has r_t ≈ 1 + γ² but r_v ≈ 1, so the nearly
+    incompressible CSF (s ≈ 10⁻⁴) keeps its step there (with s = 1 for every
+    element, the bound before the share, it set the step of a resolved CSF layer).
+    Scaling the assembled critical frequency by :math:`\sqrt{\max_e r_e}` is
+    conservative: a mode localised on one stiffened element has about 1/8 of the
     element's own bound (its nodes carry the mass of eight elements).
     """
     F = H + jnp.eye(3, dtype=H.dtype)[:, :, None]
@@ -153,9 +168,13 @@ def stiffening(H, B):
         M = sum(B[a][:, None, :] * B[a][None, :, :] for a in range(8))
     trM = M[0, 0] + M[1, 1] + M[2, 2]
     inv = sum((cof[k, i] * cof[k, j]) * M[i, j] for i in range(3) for j in range(3)
-              for k in range(3)) / (J * J)  # fmt: skip
-    fwd = sum((F[k, i] * F[k, j]) * M[i, j] for i in range(3) for j in range(3) for k in range(3))
-    return jnp.maximum(inv, fwd) / trM
+              for k in range(3)) / (J * J) / trM  # fmt: skip
+    fwd = sum((F[k, i] * F[k, j]) * M[i, j] for i in range(3) for j in range(3)
+              for k in range(3)) / trM  # fmt: skip
+    trC = sum(F[k, i] * F[k, i] for i in range(3) for k in range(3))
+    iso = trC / (3.0 * jnp.cbrt(J * J))
+    vol = jnp.maximum(1.0, J * J + 2.0 * jnp.abs(J) * jnp.abs(J - 1.0))
+    return (1.0 - share) * inv * vol + share * jnp.maximum(inv, fwd) * iso
 
 
 def velocity_gradient(Fdot, cof, J):

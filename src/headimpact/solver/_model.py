@@ -16,7 +16,7 @@ import numpy as np
 
 from headimpact.errors import InputError
 from headimpact.geometry import BRAIN_BULK, REGION_ID, REGION_NAME, HexMesh
-from headimpact.materials import DISSIPATION_KINDS
+from headimpact.materials import DISSIPATION_KINDS, tension_share
 from headimpact.solver.elements import Element, Reference, reference_geometry
 
 __all__ = ["Arrays", "Group", "Model", "build_model"]
@@ -50,6 +50,8 @@ class Arrays(NamedTuple):
     element: Any  # the element formulation's constants (Element.prepare)
     volume: Any  # (n_el,) m³
     lame: Any  # (2, n_el) λ, μ of the material tangent at F = I, Pa (stable step)
+    # (n_el,) share of the P-wave modulus that stiffens in tension (materials.tension_share)
+    tension: Any
     rho_c_l: Any  # (n_el, 3): density, wave speed, characteristic length (bulk viscosity)
     # (K, n_nodes) int32 flat indices a * 3 n_el + e into (8, 3, n_el) forces, pad 24 n_el
     incidence: Any
@@ -158,6 +160,7 @@ def _element_arrays(element: Element, Xe: np.ndarray, mats: list, gid: np.ndarra
     mu = np.array([mats[g].shear_modulus for g in gid])
     bulk = np.array([mats[g].bulk_modulus for g in gid])
     c = np.array([mats[g].wave_speed() for g in gid])
+    share = [tension_share(m) for m in mats]
     data = element.prepare(Reference(Bf, V, Xe), mu, bulk)
     length = V ** (1.0 / 3.0)
     uniform = bool(np.allclose(Bf, Bf[:1], rtol=1e-9, atol=1e-9 * np.abs(Bf).max()))
@@ -167,6 +170,7 @@ def _element_arrays(element: Element, Xe: np.ndarray, mats: list, gid: np.ndarra
         "element": type(data)(*(np.asarray(x).astype(f) for x in data)),
         "volume": V.astype(f),
         "lame": np.stack([bulk - 2.0 * mu / 3.0, mu]).astype(f),
+        "tension": np.array([share[g] for g in gid]).astype(f),
         "rho_c_l": np.stack([rho, c, length], axis=1).astype(f),
     }
     return fields, uniform, length, rho * V

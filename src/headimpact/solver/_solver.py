@@ -255,7 +255,7 @@ class Solver:
         self._steps = jax.jit(self._run_steps, compiler_options=compiler_options())
         self._fields = jax.jit(_strain_fields)
         self._stiffening = jax.jit(lambda arr, u: jnp.max(self.element.stiffening(
-            arr.element, arr.B, element_state(arr, u, u, 0.0)[1])))  # fmt: skip
+            arr.element, arr.B, element_state(arr, u, u, 0.0)[1], arr.tension)))  # fmt: skip
         self._force = jax.jit(
             lambda arr, s: internal_force(self.physics, arr, s.u, s.v, s.material, s.dt)[0]
         )

@@ -358,5 +358,5 @@ def record(ph: Physics, arr, s, brain_idx, v_next) -> dict:
         "external_work": s.w_external,
         "internal_work": s.w_internal,
         "external_work_abs": s.w_external_abs,
-        "stiffening": jnp.max(el.stiffening(arr.element, arr.B, H)),
+        "stiffening": jnp.max(el.stiffening(arr.element, arr.B, H, arr.tension)),
     }

@@ -131,9 +131,9 @@ class C3D8R:
         sig = k.linear_stress(H, lam, mu)
         return corner_forces(sig, volume, B, q, data.gamma, data.k_hg)
 
-    def stiffening(self, data, B, H):
+    def stiffening(self, data, B, H, share):
         """The one-point bound (:func:`~headimpact.solver._kernel.stiffening` of the mean H)."""
-        return k.stiffening(H, B)
+        return k.stiffening(H, B, share)
 
     def point_volumes(self, data, volume):
         """One point: the element volume."""

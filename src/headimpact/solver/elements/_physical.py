@@ -221,9 +221,9 @@ class PhysicalHex:
         return corner_forces(sig, volume, B, _apply_K(data.K, q), data.gamma,
                              jnp.ones_like(volume))  # fmt: skip
 
-    def stiffening(self, data, B, H):
+    def stiffening(self, data, B, H, share):
         """The one-point bound (:func:`~headimpact.solver._kernel.stiffening` of the mean H)."""
-        return k.stiffening(H, B)
+        return k.stiffening(H, B, share)
 
     def point_volumes(self, data, volume):
         """One point: the element volume."""

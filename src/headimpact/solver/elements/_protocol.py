@@ -80,10 +80,12 @@ class Element(Protocol):
     stiffness(data, B, volume, cu, lam, mu) -> (8, 3, n)
         Corner forces of the small-strain stiffness at u = 0 applied to ``cu``
         (isotropic λ, μ per element, Pa), for the stable-step estimate.
-    stiffening(data, B, H) -> (n,)
+    stiffening(data, B, H, share) -> (n,)
         How much the element's critical frequency² has grown over the undeformed
         one, from the element-mean displacement gradient ``H`` (3, 3, n) (≥ 1 where
         it stiffens): the adaptive step is the reference step over √max_e.
+        ``share`` (n,) is the part of each element's P-wave modulus that can
+        stiffen in tension (:func:`headimpact.materials.tension_share`).
     point_volumes(data, volume) -> (m,)
         Volume (m³) each integration point stands for (they sum to the element's);
         the solver's per-element means of point quantities (η, W_dev,max) weight
@@ -106,6 +108,6 @@ class Element(Protocol):
 
     def stiffness(self, data: Any, B: Any, volume: Any, cu: Any, lam: Any, mu: Any) -> Any: ...
 
-    def stiffening(self, data: Any, B: Any, H: Any) -> Any: ...
+    def stiffening(self, data: Any, B: Any, H: Any, share: Any) -> Any: ...
 
     def point_volumes(self, data: Any, volume: Any) -> Any: ...

@@ -147,7 +147,7 @@ class SRI:
         T = jnp.sum((w * p3).reshape(NQ, n), axis=0) * eye
         return _point_forces(data.G, Q, n) + k.stress_forces(T, jnp.ones_like(volume), B)
 
-    def stiffening(self, data, B, H):
+    def stiffening(self, data, B, H, share):
         r"""The one-point bound of the mean H, :func:`~headimpact.solver._kernel.stiffening`.
 
         The same bound as the one-point elements, and this element's own for the
@@ -159,7 +159,7 @@ class SRI:
         (∝ μ ≪ K); a per-point bound would also change the adaptive step of every
         existing hex8-sri run. The safety factor covers the remainder.
         """
-        return k.stiffening(H, B)
+        return k.stiffening(H, B, share)
 
     def point_volumes(self, data, volume):
         """The Gauss points' volumes det J_q (point-major), m³."""
