@@ -54,7 +54,7 @@ def test_stiffening_of_a_voxel_is_the_dilatational_frequency_ratio():
     assert float(k.stiffening(jnp.asarray(G), B, 0.0)[0]) == pytest.approx((3 + 0.64) / 3, rel=1e-6)
 
 
-def test_a_sheared_thin_row_shortens_the_step_only_of_a_material_that_stiffens_in_tension():
+def test_a_sheared_thin_row_shortens_the_step_only_of_a_material_that_stiffens_in_tension(dtype):
     """A row 20× thinner than wide, sheared along its plane (γ = 3): its dilatational frequency
     is that of its thickness, unchanged (tr(C⁻¹M)/tr M ≈ 1), while tr(CM)/tr M ≈ 1 + γ². The
     nearly incompressible neo-Hookean (share 4μ/3 / (K + 4μ/3) ≈ 10⁻⁴) keeps its step; a
@@ -74,7 +74,7 @@ def test_a_sheared_thin_row_shortens_the_step_only_of_a_material_that_stiffens_i
     assert tension_share(nh) == pytest.approx(4e3 / 3 / (1e7 + 4e3 / 3))
     assert tension_share(svk) == 1.0
     r_nh, r_svk = (
-        (s := Solver(mesh, {"white_matter": m}, dtype="float64")).stiffening(s.init(u0=u0))
+        (s := Solver(mesh, {"white_matter": m}, dtype=dtype)).stiffening(s.init(u0=u0))
         for m in (nh, svk)
     )
     assert r_nh < 1.05  # the thin row's own frequency: unchanged but for the small share
