@@ -194,6 +194,79 @@ def test_resume_after_kill_equals_uninterrupted_run(tiny, tmp_path):
         np.testing.assert_array_equal(a, b)
 
 
+def _fail_on_advance(monkeypatch, n: int, exc: BaseException | None) -> list:
+    """Make the ``n``-th call of ``Solver.advance`` (one segment of a cycle) raise ``exc``.
+
+    Returns the list that gets one item per call (count the segments run).
+    """
+    from headimpact.solver import Solver
+
+    real, calls = Solver.advance, []
+
+    def advance(self, *args, **kwargs):
+        calls.append(1)
+        if exc is not None and len(calls) == n:
+            raise exc
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(Solver, "advance", advance)
+    return calls
+
+
+def _header(path):
+    from headimpact.study._archive import load_checkpoint
+
+    return load_checkpoint(path, {})[0]
+
+
+# The tiny cycles are 10 ms, advanced in segments of 10 output intervals (5 ms): the
+# 2nd segment is the second half of cycle 1, the 4th that of cycle 2.
+@pytest.mark.parametrize("segment, cycles_done, t_ms", [(2, 0, 5.0), (4, 1, 15.0)])
+def test_a_run_killed_inside_a_cycle_resumes_from_its_timed_checkpoint(
+    tiny, tmp_path, monkeypatch, segment, cycles_done, t_ms
+):
+    config = load_config("tiny")
+    config["execution"]["checkpoint_minutes"] = 1e-9  # a checkpoint at every segment end
+    out = tmp_path / "killed_inside"
+    with monkeypatch.context() as m:
+        _fail_on_advance(m, segment, _Killed("killed inside a cycle"))
+        with pytest.raises(_Killed):
+            run_study(config, out, progress=False)
+    header = _header(out / "checkpoints" / "mullins_sagittal.npz")
+    assert header["cycles_done"] == cycles_done
+    assert header["mid_t_s"] == pytest.approx(t_ms * 1e-3)
+    assert header["steps"] > 0 and header["solve_s"] > 0
+    with monkeypatch.context() as m:
+        calls = _fail_on_advance(m, 0, None)
+        resumed = run_study(config, out, resume=True, progress=False)
+    assert resumed.complete
+    # 2 runs x 2 cycles x 2 segments, less the mullins segments already done
+    assert len(calls) == 8 - (segment - 1)
+    # the same steps as the uninterrupted run, bit for bit
+    assert _rows(out / "cycles.csv") == _rows(tiny / "cycles.csv")
+    for key in ("mullins_sagittal", "he_sagittal"):
+        a = np.load(out / "fields" / "cycle_fields.npz")[f"{key}/cmps"]
+        b = np.load(tiny / "fields" / "cycle_fields.npz")[f"{key}/cmps"]
+        np.testing.assert_array_equal(a, b)
+    ref = json.loads((tiny / "summary.json").read_text())["provenance"]
+    got = json.loads((out / "summary.json").read_text())["provenance"]
+    assert got["steps"] == ref["steps"]
+
+
+def test_ctrl_c_inside_a_cycle_keeps_the_cycle_so_far(tiny, tmp_path, monkeypatch):
+    config = load_config("tiny")
+    assert config["execution"]["checkpoint_minutes"] == 30.0  # no timed checkpoint falls due
+    out = tmp_path / "ctrl_c_inside"
+    with monkeypatch.context() as m:
+        _fail_on_advance(m, 2, KeyboardInterrupt())
+        with pytest.raises(KeyboardInterrupt):
+            run_study(config, out, progress=False)
+    header = _header(out / "checkpoints" / "mullins_sagittal.npz")
+    assert (header["cycles_done"], header["mid_t_s"]) == (0, pytest.approx(5e-3))
+    assert run_study(config, out, resume=True, progress=False).complete
+    assert _rows(out / "cycles.csv") == _rows(tiny / "cycles.csv")
+
+
 @pytest.mark.slow
 def test_resume_after_sigkill_of_a_real_process(tiny, tmp_path):
     import subprocess

@@ -31,7 +31,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", choices=("cpu", "gpu"), help="JAX device")
     parser.add_argument("--precision", choices=("float32", "float64"), help="working precision")
     parser.add_argument(
-        "--resume", action="store_true", help="continue a killed run from its last complete cycle"
+        "--resume", action="store_true", help="continue a killed run from its last checkpoint"
     )
     parser.add_argument(
         "--force",

@@ -177,6 +177,9 @@ class RunSpec:
     role : str
         :data:`MAIN`, or :data:`INTACT`: the reference run of a case's impacts on an
         intact brain (impact-log amplification).
+    checkpoint_every_s : float
+        Wall time between checkpoints inside a cycle (0: at cycle boundaries only;
+        a stopped run checkpoints where it is either way).
     """
 
     variant: str
@@ -191,6 +194,7 @@ class RunSpec:
     threads: str = "all cores"
     sample_strains: bool = False
     role: str = MAIN
+    checkpoint_every_s: float = 1800.0
 
     @property
     def key(self) -> str:

@@ -224,6 +224,14 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "scheduler": Key(
             "str", "", doc="address of a Dask scheduler to run on (as --scheduler), '' = here"
         ),
+        "checkpoint_minutes": Key(
+            "float",
+            30.0,
+            low=0.0,
+            high=1440.0,
+            doc="wall time between checkpoints inside a cycle (a long cycle resumes where it "
+            "was saved); 0 = at cycle ends only",
+        ),  # fmt: skip
     },
 }
 

@@ -1,21 +1,47 @@
-"""A run's checkpoint: solver state and everything recorded so far, at a cycle boundary.
+"""A run's checkpoint: solver state and everything recorded so far.
 
 ``out/checkpoints/<run key>.npz`` is an archive (:mod:`headimpact.study._archive`)
 whose header is the run's identity (planned in its
 :class:`~headimpact.study._data.RunSpec`) plus its progress; its arrays are the
-solver state (``state/…``), the per-cycle element fields (``fields/…``) and the
-histories (``history/…``). Whoever reads it — a resumed run, a retry after a dead
-worker, the study's process collecting an interrupted run — uses these functions.
+solver state at the last cycle boundary (``state/…``), the per-cycle element fields
+(``fields/…``) and the histories of the completed cycles (``history/…``).
+
+A checkpoint written inside a cycle (every ``[execution] checkpoint_minutes`` of
+wall time, and when a run is stopped) adds the state at the last segment end of
+that cycle (``mid/…``) and the cycle's history so far (``mid_history/…``); its
+header gives that state's time (``mid_t_s``). The cycle-start state stays in, so a
+cycle that diverges after a resume is still rerun from its start. Whoever reads a
+checkpoint — a resumed run, a retry after a dead worker, the study's process
+collecting an interrupted run — uses these functions.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from headimpact.study._archive import load_checkpoint, save_checkpoint
 from headimpact.study._data import RunRecord, RunSpec
 
-__all__ = ["checkpoint_path", "save_run", "read_run", "record_from_checkpoint"]
+__all__ = ["checkpoint_path", "save_run", "read_run", "record_from_checkpoint", "MidCycle"]
+
+
+@dataclass
+class MidCycle:
+    """A run's progress inside the cycle after its last completed one.
+
+    Attributes
+    ----------
+    state : dict of str -> array
+        Solver state (checkpoint form) at time ``t_s``, a segment end.
+    history : dict of str -> array
+        The cycle's output records up to ``t_s``.
+    t_s : float
+    """
+
+    state: dict
+    history: dict = field(default_factory=dict)
+    t_s: float = 0.0
 
 
 def checkpoint_path(out: str | Path, key: str) -> Path:
@@ -23,7 +49,8 @@ def checkpoint_path(out: str | Path, key: str) -> Path:
     return Path(out) / "checkpoints" / f"{key}.npz"
 
 
-def read_run(spec: RunSpec, run: RunRecord, check: bool = True) -> tuple[int, dict, int]:
+def read_run(spec: RunSpec, run: RunRecord, check: bool = True
+             ) -> tuple[int, dict, int, MidCycle | None]:  # fmt: skip
     """Fill ``run``'s fields, history, cycles and solver facts from its checkpoint, if any.
 
     The checkpoint must match the spec's identity (``check``; the study's process
@@ -31,12 +58,13 @@ def read_run(spec: RunSpec, run: RunRecord, check: bool = True) -> tuple[int, di
 
     Returns
     -------
-    (cycles done, solver state arrays, refinement level)
-        ``(0, {}, 0)`` without a checkpoint.
+    (cycles done, solver state arrays, refinement level, progress in the next cycle)
+        ``(0, {}, 0, None)`` without a checkpoint; the last item is None unless the
+        checkpoint was written inside a cycle.
     """
     path = checkpoint_path(spec.out, spec.key)
     if not path.exists():
-        return 0, {}, 0
+        return 0, {}, 0, None
     header, arrays = load_checkpoint(path, spec.identity if check else {})
     done = int(header["cycles_done"])
     run.fields = {k[7:]: v for k, v in arrays.items() if k.startswith("fields/")}
@@ -49,12 +77,24 @@ def read_run(spec: RunSpec, run: RunRecord, check: bool = True) -> tuple[int, di
     for key in ("dt_s", "n_deformable"):
         if key in header:
             run.info[key] = header[key]
-    state = {k[6:]: v for k, v in arrays.items() if k.startswith("state/")}
-    return done, state, int(header.get("refine", 0))
+    state = _prefixed(arrays, "state/")
+    mid = None
+    if "mid_t_s" in header:
+        mid = MidCycle(_prefixed(arrays, "mid/"), _prefixed(arrays, "mid_history/"),
+                       float(header["mid_t_s"]))  # fmt: skip
+    return done, state, int(header.get("refine", 0)), mid
 
 
-def save_run(spec: RunSpec, run: RunRecord, state_arrays: dict, cycles_done: int) -> None:
-    """Checkpoint the run at a cycle boundary (atomic)."""
+def _prefixed(arrays: dict, prefix: str) -> dict:
+    return {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
+
+
+def save_run(spec: RunSpec, run: RunRecord, state_arrays: dict, cycles_done: int,
+             mid: MidCycle | None = None) -> None:  # fmt: skip
+    """Checkpoint the run (atomic): at a cycle boundary, or with ``mid`` inside the next cycle.
+
+    ``state_arrays`` is the state at the boundary after cycle ``cycles_done``.
+    """
     arrays = {f"state/{k}": v for k, v in state_arrays.items()}
     arrays.update({f"fields/{k}": v for k, v in run.fields.items()})
     arrays.update({f"history/{k}": v for k, v in run.history.items()})
@@ -69,6 +109,10 @@ def save_run(spec: RunSpec, run: RunRecord, state_arrays: dict, cycles_done: int
         "dt_s": run.info["dt_s"],
         "n_deformable": run.info["n_deformable"],
     }
+    if mid is not None:
+        arrays.update({f"mid/{k}": v for k, v in mid.state.items()})
+        arrays.update({f"mid_history/{k}": v for k, v in mid.history.items()})
+        header["mid_t_s"] = float(mid.t_s)
     save_checkpoint(checkpoint_path(spec.out, spec.key), header, arrays)
 
 

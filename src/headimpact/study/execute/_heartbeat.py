@@ -5,8 +5,8 @@ that shares the output directory), it writes ``checkpoints/<run>.heartbeat.json`
 about once a second: the session, the process (host, pid), the attempt, the
 cycle, the simulated time and the step count. The study's process draws its
 progress bars from these files. Ctrl-C writes ``checkpoints/STOP`` naming the
-session; every run of that session stops at its next output interval (its
-completed cycles are checkpointed already).
+session; every run of that session stops at its next output interval and
+checkpoints its last segment end (:mod:`~headimpact.study.execute._cycle`).
 """
 
 from __future__ import annotations

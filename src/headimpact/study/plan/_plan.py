@@ -68,6 +68,7 @@ def plan_study(config: dict, out: str | Path, *, resume: bool, threads: str,
         "session": uuid.uuid4().hex,
         "threads": threads,
         "sample_strains": config["loading"]["type"] == "measured",
+        "checkpoint_every_s": 60.0 * float(config["execution"]["checkpoint_minutes"]),
     }
     # the resolved cap: a budget table that changes between sessions must not change a
     # study's physics on resume (the checkpoints then name the differing key)
