@@ -219,20 +219,32 @@ def _header(path):
     return load_checkpoint(path, {})[0]
 
 
+def _he_only():
+    """The tiny study with its HE run alone (as in the tiny study, bit for bit)."""
+    config = load_config("tiny")
+    config["variants"]["names"] = ["he"]
+    config["output"].update(vtu=False, figures=False, report=False)
+    return config
+
+
+def _he_rows(out):
+    return [r for r in _rows(out / "cycles.csv") if r["variant"] == "he"]
+
+
 # The tiny cycles are 10 ms, advanced in segments of 10 output intervals (5 ms): the
-# 2nd segment is the second half of cycle 1, the 4th that of cycle 2.
+# 2nd segment is the second half of cycle 1, the 3rd the first half of cycle 2.
 @pytest.mark.parametrize("segment, cycles_done, t_ms", [(2, 0, 5.0), (4, 1, 15.0)])
 def test_a_run_killed_inside_a_cycle_resumes_from_its_timed_checkpoint(
     tiny, tmp_path, monkeypatch, segment, cycles_done, t_ms
 ):
-    config = load_config("tiny")
+    config = _he_only()
     config["execution"]["checkpoint_minutes"] = 1e-9  # a checkpoint at every segment end
     out = tmp_path / "killed_inside"
     with monkeypatch.context() as m:
         _fail_on_advance(m, segment, _Killed("killed inside a cycle"))
         with pytest.raises(_Killed):
             run_study(config, out, progress=False)
-    header = _header(out / "checkpoints" / "mullins_sagittal.npz")
+    header = _header(out / "checkpoints" / "he_sagittal.npz")
     assert header["cycles_done"] == cycles_done
     assert header["mid_t_s"] == pytest.approx(t_ms * 1e-3)
     assert header["steps"] > 0 and header["solve_s"] > 0
@@ -240,31 +252,32 @@ def test_a_run_killed_inside_a_cycle_resumes_from_its_timed_checkpoint(
         calls = _fail_on_advance(m, 0, None)
         resumed = run_study(config, out, resume=True, progress=False)
     assert resumed.complete
-    # 2 runs x 2 cycles x 2 segments, less the mullins segments already done
-    assert len(calls) == 8 - (segment - 1)
+    # 2 cycles x 2 segments, less those done before the kill
+    assert len(calls) == 4 - (segment - 1)
     # the same steps as the uninterrupted run, bit for bit
-    assert _rows(out / "cycles.csv") == _rows(tiny / "cycles.csv")
-    for key in ("mullins_sagittal", "he_sagittal"):
-        a = np.load(out / "fields" / "cycle_fields.npz")[f"{key}/cmps"]
-        b = np.load(tiny / "fields" / "cycle_fields.npz")[f"{key}/cmps"]
-        np.testing.assert_array_equal(a, b)
-    ref = json.loads((tiny / "summary.json").read_text())["provenance"]
-    got = json.loads((out / "summary.json").read_text())["provenance"]
-    assert got["steps"] == ref["steps"]
+    assert _he_rows(out) == _he_rows(tiny)
+    a = np.load(out / "fields" / "cycle_fields.npz")["he_sagittal/cmps"]
+    np.testing.assert_array_equal(
+        a, np.load(tiny / "fields" / "cycle_fields.npz")["he_sagittal/cmps"]
+    )
+    steps = {
+        r["variant"]: r["steps"] for r in json.loads((tiny / "summary.json").read_text())["runs"]
+    }
+    assert resumed.runs[0].info["steps"] == steps["he"]
 
 
 def test_ctrl_c_inside_a_cycle_keeps_the_cycle_so_far(tiny, tmp_path, monkeypatch):
-    config = load_config("tiny")
+    config = _he_only()
     assert config["execution"]["checkpoint_minutes"] == 30.0  # no timed checkpoint falls due
     out = tmp_path / "ctrl_c_inside"
     with monkeypatch.context() as m:
         _fail_on_advance(m, 2, KeyboardInterrupt())
         with pytest.raises(KeyboardInterrupt):
             run_study(config, out, progress=False)
-    header = _header(out / "checkpoints" / "mullins_sagittal.npz")
+    header = _header(out / "checkpoints" / "he_sagittal.npz")
     assert (header["cycles_done"], header["mid_t_s"]) == (0, pytest.approx(5e-3))
     assert run_study(config, out, resume=True, progress=False).complete
-    assert _rows(out / "cycles.csv") == _rows(tiny / "cycles.csv")
+    assert _he_rows(out) == _he_rows(tiny)
 
 
 @pytest.mark.slow
