@@ -47,7 +47,8 @@ def _parse(argv):
     p.add_argument("--scratch", default="/tmp/headimpact-convergence",
                    help="folder of the runs' studies (checkpoints, resumable)")  # fmt: skip
     p.add_argument("--mesh", default="voxels",
-                   help="voxels, resolved; +'-tc': thickness-consistent membranes")  # fmt: skip
+                   help="voxels, resolved; +'-tc': thickness-consistent membranes, "
+                        "+'-smooth': faired interfaces")  # fmt: skip
     p.add_argument("--elements", default="c3d8r")
     p.add_argument("--res", default="6,4,3")
     p.add_argument("--variants", default="he,mullins")
@@ -83,8 +84,10 @@ def _config(mesh: str, element: str, res: float, variant: str, axis: str, cap: b
     config["head"]["gyral_sulcal_pairs"] = 0
     if mesh.startswith("resolved"):
         config["head"]["csf_layer_rows"] = RESOLVED_ROWS
-    if mesh.endswith("-tc"):  # thickness-consistent membranes (E·t of the 1 mm mesh)
+    if "-tc" in mesh:  # thickness-consistent membranes (E·t of the 1 mm mesh)
         config["head"]["membrane_stiffness"] = "thickness-consistent"
+    if "-smooth" in mesh:  # the brain-CSF and CSF-dura staircases faired
+        config["head"]["smooth_interfaces"] = True
     config["variants"]["names"] = [variant]
     config["loading"]["axes"] = [axis]
     config["loading"]["cycles"] = 1

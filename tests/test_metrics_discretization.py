@@ -51,6 +51,9 @@ def test_a_run_in_the_table_gets_its_deviation_and_source():
         ({"loading": {**LOADING, "pulse_ms": 10.0}}, "the table was measured for single"),
         ({"builtin": False}, "measured on the built-in head, not this segmentation"),
         ({"mesh": "resolved", "rows": 7}, "CSF resolved in 7 rows"),
+        # a 6 mm voxel row is in the table, but not with these meshes' changes
+        ({"mesh": "voxels-smooth"}, "at 6 mm c3d8r (voxel CSF, smoothed interfaces)"),
+        ({"mesh": "voxels-tc"}, "(voxel CSF, thickness-consistent membranes) was not"),
     ],
 )
 def test_a_run_outside_the_table_is_told_so(change, words):

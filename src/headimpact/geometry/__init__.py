@@ -18,6 +18,12 @@ from headimpact.geometry._labels import (
 from headimpact.geometry._layer import LayerReport, resolve_layer, shell_within
 from headimpact.geometry._phantom import sphere_phantom
 from headimpact.geometry._sheet import paper_membrane_thickness, sheet_thickness
+from headimpact.geometry._smooth import (
+    corner_quality,
+    hex_volumes,
+    interface_faces,
+    smooth_interfaces,
+)
 from headimpact.geometry._voxelmesh import voxels_to_mesh
 from headimpact.geometry._writers import (
     region_volume,
@@ -50,6 +56,10 @@ __all__ = [
     "sphere_phantom",
     "resolve_layer",
     "shell_within",
+    "smooth_interfaces",
+    "interface_faces",
+    "hex_volumes",
+    "corner_quality",
     "LayerReport",
     "build_head",
     "HeadModel",

@@ -20,6 +20,7 @@ from headimpact.geometry._hexmesh import HexMesh
 from headimpact.geometry._labels import LabelMapping, load_mapping, load_segmentation
 from headimpact.geometry._layer import resolve_layer, shell_within
 from headimpact.geometry._resample import map_segmentation, resample, target_grid
+from headimpact.geometry._smooth import corner_quality, hex_volumes, smooth_interfaces
 from headimpact.geometry._voxelmesh import voxels_to_mesh
 from headimpact.regions import REGION_ID, REGIONS
 
@@ -85,17 +86,60 @@ class HeadModel:
 def region_table(mesh: HexMesh) -> list[dict]:
     """Elements and volume per region (all 14, zero where absent)."""
     counts = np.bincount(mesh.region, minlength=len(REGIONS) + 1)
-    v = mesh.voxel_size**3 if mesh.voxel_size else np.nan
+    if mesh.voxel_size:
+        volume = counts * mesh.voxel_size**3
+    else:  # smoothed or layered: each hexahedron's own volume
+        volume = np.bincount(mesh.region, hex_volumes(mesh.nodes, mesh.elements),
+                             minlength=len(REGIONS) + 1)  # fmt: skip
     return [
         {
             "id": r.id,
             "name": r.name,
             "label": r.label,
             "n_elements": int(counts[r.id]),
-            "volume_m3": float(counts[r.id] * v),
+            "volume_m3": float(volume[r.id]),
         }
         for r in REGIONS
     ]
+
+
+#: Classes of the interface smoothing: the tissue inside the subarachnoid CSF, the
+#: CSF, the dura, and what stays put (the rigid skull, the foramen's opening).
+_SMOOTH_CLASSES = {"csf": 1, "dura": 2, "skull": 3, "foramen": 3}
+#: Floor of the smoothed elements' scaled corner Jacobian (as the layer's).
+SMOOTH_MIN_QUALITY = 0.2
+
+
+def _smooth_head(mesh: HexMesh, h: float) -> tuple[HexMesh, dict]:
+    """``mesh`` with its brain–CSF and CSF–dura staircases faired, every region's volume kept.
+
+    :func:`~headimpact.geometry._smooth.smooth_interfaces` (Taubin's λ|μ filter on the
+    interface nodes, then the least normal shift that gives every region its volume
+    back; no element's scaled corner Jacobian below :data:`SMOOTH_MIN_QUALITY`).
+    Returns the mesh (``voxel_size`` None) and what the smoothing did.
+    """
+    classes = np.zeros(mesh.n_elements, int)
+    for name, c in _SMOOTH_CLASSES.items():
+        classes[mesh.region == REGION_ID[name]] = c
+    nodes = smooth_interfaces(
+        mesh.nodes, mesh.elements, classes, [(0, 1), (1, 2)], h * 1e-3,
+        parts=mesh.region, min_quality=SMOOTH_MIN_QUALITY, guarded=classes < 3,
+    )  # fmt: skip
+    move = np.linalg.norm(nodes - mesh.nodes, axis=1) / (h * 1e-3)
+    before = np.bincount(mesh.region, hex_volumes(mesh.nodes, mesh.elements))
+    after = np.bincount(mesh.region, hex_volumes(nodes, mesh.elements))
+    present = before > 0
+    change = np.abs(after[present] / before[present] - 1)
+    smoothed = replace(mesh, nodes=nodes, voxel_size=None)
+    q = corner_quality(nodes, mesh.elements[classes < 3])
+    report = {
+        "nodes_moved": int(np.count_nonzero(move > 0)),
+        "mean_move_h": float(move[move > 0].mean()) if np.any(move > 0) else 0.0,
+        "max_move_h": float(move.max()),
+        "max_region_volume_change": float(change.max()),
+        "min_scaled_jacobian": float(q.min()),
+    }
+    return smoothed, report
 
 
 def _density_table(densities: Mapping[str, float]) -> np.ndarray:
@@ -174,6 +218,7 @@ def build_head(
     membrane_growth_mm: float = 10.0,
     foramen_margin_mm: float = 2.0,
     csf_rows: int = 0,
+    smooth: bool = False,
 ) -> HeadModel:
     """Build the 14-region voxel hexahedral head model (SPEC §3).
 
@@ -205,6 +250,11 @@ def build_head(
         extruded from the brain's surface, the dura folded into the rigid skull
         (:func:`headimpact.geometry.resolve_layer`; ``parameters["csf_layer"]``
         says what it did).
+    smooth : bool
+        Fair the brain–CSF and CSF–dura staircases (before any ``csf_rows``, whose
+        layer is then extruded from the smoothed brain surface): every region keeps
+        its voxel volume (within 1 %), every deformable element a scaled corner
+        Jacobian ≥ 0.2 (``parameters["smoothing"]`` says what it did).
 
     Returns
     -------
@@ -272,6 +322,9 @@ def build_head(
     index = np.full(region.shape, -1, dtype=np.int64)
     index[tuple(mesh.cell_data["ijk"].T)] = np.arange(mesh.n_elements)
     pairs = sample_gyral_sulcal_pairs(region, hemi, gs, index, h, n_pairs, seed)
+    smoothing = None
+    if smooth:
+        mesh, smoothing = _smooth_head(mesh, h)
     layer = None
     if csf_rows:
         mesh, pairs, layer = _resolve_csf(mesh, pairs, t, h, csf_rows)
@@ -285,6 +338,9 @@ def build_head(
     }
     parameters.update(vars(t))
     parameters["csf_rows"] = int(csf_rows)
+    parameters["smooth"] = bool(smooth)
+    if smoothing is not None:
+        parameters["smoothing"] = smoothing
     if layer is not None:
         parameters["csf_layer"] = layer.as_dict()
     return HeadModel(

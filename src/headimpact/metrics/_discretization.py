@@ -73,8 +73,22 @@ class ErrorBar:
         return dict(self.__dict__)
 
 
+#: What a mesh name's suffixes say (``voxels-tc-smooth``: as ``convergence.py --mesh``).
+_SUFFIX_WORDS = {"tc": "thickness-consistent membranes", "smooth": "smoothed interfaces"}
+
+
 def _mesh_words(mesh: str, rows: int) -> str:
-    return "voxel CSF" if mesh == "voxels" else f"CSF resolved in {rows} rows"
+    base, *suffixes = mesh.split("-")
+    words = ["voxel CSF" if base == "voxels" else f"CSF resolved in {rows} rows"]
+    return ", ".join(words + [_SUFFIX_WORDS.get(x, x) for x in suffixes])
+
+
+def _table_kind(mesh: str, rows: int) -> str:
+    """The table's name of a mesh: ``resolved`` means 4 rows; other counts say theirs."""
+    base, *suffixes = mesh.split("-")
+    if base != "voxels" and rows != 4:
+        base = f"resolved-{rows}"
+    return "-".join([base, *suffixes])
 
 
 def _find(mesh, element, res, variant, axis, metric):
@@ -111,7 +125,9 @@ def error_bars(cycles: list[dict], *, builtin: bool, mesh: str, rows: int, eleme
     builtin : bool
         The run is on the built-in head (the table was measured on it).
     mesh, rows : str, int
-        ``"voxels"`` (rows 0) or ``"resolved"`` with the CSF layer's rows.
+        ``"voxels"`` (rows 0) or ``"resolved"`` with the CSF layer's rows, each with
+        ``-tc`` (thickness-consistent membranes) and ``-smooth`` (smoothed interfaces)
+        where the run had them (``benchmarks/convergence.py --mesh`` names).
     element : str
     resolution_mm : float
     loading : dict
@@ -123,7 +139,7 @@ def error_bars(cycles: list[dict], *, builtin: bool, mesh: str, rows: int, eleme
         ``statement`` (one paragraph), ``source``, ``entries`` (:class:`ErrorBar` dicts).
     """
     meta = discretization_table()["meta"]
-    kind = mesh if mesh == "voxels" else ("resolved" if rows == 4 else f"resolved-{rows}")
+    kind = _table_kind(mesh, rows)
     where = f"at {resolution_mm:g} mm {element} ({_mesh_words(mesh, rows)})"
     peaks = dict(zip(("coronal", "sagittal", "axial"), loading.get("peak_rad_s", []), strict=False))
     entries = []

@@ -107,6 +107,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
             ("as-meshed", "thickness-consistent"),
             doc="falx/tentorium E as given, or scaled to keep E*t of the paper's 1 mm mesh",
         ),
+        "smooth_interfaces": Key(
+            "bool",
+            False,
+            doc="fair the brain-CSF and CSF-dura staircases (region volumes kept within 1 %)",
+        ),  # fmt: skip
         "seed": Key("int", 0, low=0, doc="seed of the gyral-sulcal pair sampling"),
     },
     "variants": {

@@ -72,8 +72,13 @@ def _error_bars(results: StudyResults) -> dict:
     rows = int(c["head"].get("csf_layer_rows", 0))
     if c["head"]["source"] == "phantom":
         return {}
+    mesh = "resolved" if rows else "voxels"
+    if c["head"].get("membrane_stiffness", "as-meshed") == "thickness-consistent":
+        mesh += "-tc"
+    if c["head"].get("smooth_interfaces", False):
+        mesh += "-smooth"
     return error_bars(results.cycles, builtin=c["head"]["source"] == "builtin",
-                      mesh="resolved" if rows else "voxels", rows=rows,
+                      mesh=mesh, rows=rows,
                       element=c["solver"]["element"], resolution_mm=c["head"]["resolution_mm"],
                       loading=c["loading"])  # fmt: skip
 
@@ -101,16 +106,9 @@ def voxel_volumes(mesh) -> np.ndarray:
     skull = np.asarray(mesh.region) == REGION_ID["skull"]
     if mesh.voxel_size:
         return np.where(skull, 0.0, mesh.voxel_size**3)
-    x = np.asarray(mesh.nodes)[np.asarray(mesh.elements)]  # (e, 8, 3)
-    sign = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
-                     [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], float)  # fmt: skip
-    volume = np.zeros(len(x))
-    g = 1.0 / np.sqrt(3.0)
-    for p in np.array(np.meshgrid([-g, g], [-g, g], [-g, g])).reshape(3, -1).T:
-        dN = sign * np.stack([np.prod(np.where(np.arange(3) == i, 1.0, 1 + sign * p), axis=1)
-                              for i in range(3)], axis=1) / 8.0  # fmt: skip
-        volume += np.linalg.det(np.einsum("ai,eaj->eij", dN, x))
-    return np.where(skull, 0.0, volume)
+    from headimpact.geometry import hex_volumes
+
+    return np.where(skull, 0.0, hex_volumes(np.asarray(mesh.nodes), np.asarray(mesh.elements)))
 
 
 def mesh_info(head) -> dict[str, Any]:

@@ -53,6 +53,12 @@ def build_head_for(head: dict, densities: dict[str, float]) -> Head:
                 f"invalid head.csf_layer_rows = {head['csf_layer_rows']}: the phantom has no "
                 "anatomical CSF layer; use it with source = 'builtin' or 'file', or set 0"
             )
+        if head["smooth_interfaces"]:
+            raise ConfigError(
+                "invalid head.smooth_interfaces = true: the phantom's interfaces are "
+                "spheres (`headimpact verify torsion-sphere --smooth` snaps onto them); use it "
+                "with source = 'builtin' or 'file', or set false"
+            )
 
         mesh = sphere_phantom(
             voxel_size=head["resolution_mm"] * 1e-3, brain_radius=head["phantom_radius_mm"] * 1e-3
@@ -73,6 +79,7 @@ def build_head_for(head: dict, densities: dict[str, float]) -> Head:
         seed=head["seed"],
         n_pairs=max(head["gyral_sulcal_pairs"], 1),
         csf_rows=head["csf_layer_rows"],
+        smooth=head["smooth_interfaces"],
     )
     p = model.pairs
     pairs = np.stack([np.asarray(p.gyral), np.asarray(p.sulcal)], axis=1).astype(np.int64)
@@ -81,8 +88,7 @@ def build_head_for(head: dict, densities: dict[str, float]) -> Head:
         model.mesh,
         pairs,
         {"source": model.source, "report": model.report, "unknown_labels": model.unknown_labels,
-         **({"csf_layer": model.parameters["csf_layer"]} if "csf_layer" in model.parameters
-            else {})},
+         **{k: model.parameters[k] for k in ("csf_layer", "smoothing") if k in model.parameters}},
     )  # fmt: skip
 
 

@@ -105,6 +105,8 @@ def plan_study(config: dict, out: str | Path, *, resume: bool, threads: str,
         provenance["membranes"] = membranes
     if layer:
         provenance["csf_layer"] = {**head.info["csf_layer"], "materials": layer}
+    if "smoothing" in head.info:
+        provenance["smoothing"] = head.info["smoothing"]
     return StudyPlan(config, out, head, variants, cases, specs, provenance, head_expect)
 
 
@@ -140,7 +142,7 @@ _LOADING_LATER = {
 }
 #: Keys (by section) that postdate the first checkpoints, with their defaults.
 _LATER_DEFAULTS = {
-    "head": {"csf_layer_rows": 0, "membrane_stiffness": "as-meshed"},
+    "head": {"csf_layer_rows": 0, "membrane_stiffness": "as-meshed", "smooth_interfaces": False},
     "solver": {"maxima_interval_ms": 0.0},
     "loading": _LOADING_LATER,
 }
