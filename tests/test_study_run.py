@@ -266,9 +266,13 @@ def test_a_run_killed_inside_a_cycle_resumes_from_its_timed_checkpoint(
     assert resumed.runs[0].info["steps"] == steps["he"]
 
 
-def test_ctrl_c_inside_a_cycle_keeps_the_cycle_so_far(tiny, tmp_path, monkeypatch):
+def test_ctrl_c_inside_a_cycle_keeps_the_cycle_so_far_in_float32(tmp_path, monkeypatch):
+    # in the production precision, against an uninterrupted float32 run of the same study
     config = _he_only()
+    config["solver"]["precision"] = "float32"
     assert config["execution"]["checkpoint_minutes"] == 30.0  # no timed checkpoint falls due
+    ref = tmp_path / "uninterrupted"
+    run_study(config, ref, progress=False)
     out = tmp_path / "ctrl_c_inside"
     with monkeypatch.context() as m:
         _fail_on_advance(m, 2, KeyboardInterrupt())
@@ -277,7 +281,12 @@ def test_ctrl_c_inside_a_cycle_keeps_the_cycle_so_far(tiny, tmp_path, monkeypatc
     header = _header(out / "checkpoints" / "he_sagittal.npz")
     assert (header["cycles_done"], header["mid_t_s"]) == (0, pytest.approx(5e-3))
     assert run_study(config, out, resume=True, progress=False).complete
-    assert _he_rows(out) == _he_rows(tiny)
+    assert _he_rows(out) == _he_rows(ref)
+    a = np.load(out / "fields" / "cycle_fields.npz")["he_sagittal/cmps"]
+    assert a.dtype == np.float32
+    np.testing.assert_array_equal(
+        a, np.load(ref / "fields" / "cycle_fields.npz")["he_sagittal/cmps"]
+    )
 
 
 @pytest.mark.slow
