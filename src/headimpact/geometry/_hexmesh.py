@@ -9,7 +9,30 @@ import numpy as np
 from headimpact.errors import InputError
 from headimpact.regions import BRAIN_BULK, REGION_ID, REGION_NAME
 
-__all__ = ["HexMesh"]
+__all__ = ["HexMesh", "HEX_FACES", "face_pairs"]
+
+# The six faces of a VTK hexahedron, each ordered so that its right-hand normal points out.
+HEX_FACES = np.array(
+    [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+)
+
+
+def face_pairs(elements: np.ndarray):
+    """Every face two hexahedra share.
+
+    Returns
+    -------
+    (faces, owner, i, j)
+        ``faces`` (6 n_el, 4): every element's faces, as that element orders them;
+        ``owner`` (6 n_el,): the element of each; ``i``, ``j``: the two rows of
+        ``faces`` that are one shared face.
+    """
+    faces = elements[:, HEX_FACES].reshape(-1, 4)
+    owner = np.repeat(np.arange(len(elements)), 6)
+    keys = np.sort(faces, axis=1)
+    order = np.lexsort(keys.T[::-1])
+    same = np.all(keys[order][1:] == keys[order][:-1], axis=1)
+    return faces, owner, order[:-1][same], order[1:][same]
 
 
 @dataclass(frozen=True)

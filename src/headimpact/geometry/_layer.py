@@ -43,18 +43,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from headimpact.errors import InputError, ParameterError
-from headimpact.geometry._hexmesh import HexMesh
+from headimpact.geometry._hexmesh import HexMesh, face_pairs
 from headimpact.regions import REGION_ID
 
 __all__ = ["LayerReport", "resolve_layer", "shell_within", "MIN_SCALED_JACOBIAN"]
 
 #: Floor of the extruded elements' scaled Jacobian (the smoothing's floor, ``_smooth.py``).
 MIN_SCALED_JACOBIAN = 0.2
-
-# The six faces of a VTK hexahedron, each ordered so that its right-hand normal points out.
-_FACES = np.array(
-    [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
-)
 
 
 @dataclass(frozen=True)
@@ -118,24 +113,12 @@ def shell_within(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray, depth: int
     return shell
 
 
-def _face_pairs(mesh: HexMesh):
-    """Every face two elements share: (faces (f, 4) as the first element orders them, e1, e2)."""
-    faces = mesh.elements[:, _FACES].reshape(-1, 4)
-    owner = np.repeat(np.arange(mesh.n_elements), 6)
-    keys = np.sort(faces, axis=1)
-    order = np.lexsort(keys.T[::-1])
-    k = keys[order]
-    same = np.all(k[1:] == k[:-1], axis=1)
-    i, j = order[:-1][same], order[1:][same]
-    return faces, owner, i, j
-
-
 def _surface(mesh: HexMesh, inner: np.ndarray, layer: np.ndarray, *, owners: bool = False):
     """Faces of ``inner`` elements that ``layer`` elements share, ordered out of the inner one.
 
     Returns (faces (f, 4), layer element (f,)) — and the inner element (f,) with ``owners``.
     """
-    faces, owner, i, j = _face_pairs(mesh)
+    faces, owner, i, j = face_pairs(mesh.elements)
     fi, fj = np.concatenate([i, j]), np.concatenate([j, i])  # both orientations
     hit = inner[owner[fi]] & layer[owner[fj]]
     fi, fj = fi[hit], fj[hit]
@@ -230,7 +213,7 @@ def _plugs(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray) -> np.ndarray:
     (CSF voxels of the inner part, the layer passing over them), repeated until no
     groove is left.
     """
-    faces, owner, i, j = _face_pairs(mesh)
+    faces, owner, i, j = face_pairs(mesh.elements)
     nbr = np.full((mesh.n_elements, 6), -1, np.int64)
     nbr.reshape(-1)[np.concatenate([i, j])] = owner[np.concatenate([j, i])]
     plug = np.zeros(mesh.n_elements, bool)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from headimpact.errors import ParameterError
+from headimpact.geometry._hexmesh import face_pairs
 
 __all__ = ["corner_quality", "snap_to_ellipsoids", "smooth_interfaces", "interface_faces"]
 
@@ -113,32 +114,16 @@ def _guarded(nodes, elements, move, min_quality: float, max_shrinks: int) -> np.
     return scale[:, None] * move
 
 
-# The six faces of a VTK hexahedron (as in ``_layer.py``).
-_FACES = np.array(
-    [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
-)
-
-
-def interface_faces(elements: np.ndarray, side_a: np.ndarray, side_b: np.ndarray,
-                    owners: bool = False):  # fmt: skip
+def interface_faces(elements: np.ndarray, side_a: np.ndarray, side_b: np.ndarray) -> np.ndarray:
     """The faces (f, 4) shared by an element of ``side_a`` and one of ``side_b`` (masks).
 
-    Each face is ordered so that its right-hand normal points out of ``side_a``;
-    ``owners=True`` also returns the side-a element of each face.
+    Each face is ordered so that its right-hand normal points out of ``side_a``.
     """
-    faces = elements[:, _FACES].reshape(-1, 4)
-    owner = np.repeat(np.arange(len(elements)), 6)
-    keys = np.sort(faces, axis=1)
-    order = np.lexsort(keys.T[::-1])
-    same = np.all(keys[order][1:] == keys[order][:-1], axis=1)
-    i, j = order[:-1][same], order[1:][same]
+    faces, owner, i, j = face_pairs(elements)
     a, b = owner[i], owner[j]
     a_first = side_a[a] & side_b[b]
     b_first = side_b[a] & side_a[b]
-    out = np.concatenate([faces[i[a_first]], faces[j[b_first]]])
-    if owners:
-        return out, np.concatenate([a[a_first], b[b_first]])
-    return out
+    return np.concatenate([faces[i[a_first]], faces[j[b_first]]])
 
 
 def smooth_interfaces(
