@@ -26,6 +26,7 @@ import json
 import os
 import platform
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -199,10 +200,19 @@ def read_rows(rows: Path) -> list[dict]:
 def main(argv=None) -> int:
     args = _parse(argv)
     if args.table or args.package:
-        from convergence_table import package_table, table  # benchmarks/convergence_table.py
+        from convergence_table import limits, package_table, table  # benchmarks/
 
         rows = read_rows(Path(args.rows))
+        if not rows:
+            print(f"no rows in {args.rows}", file=sys.stderr)
+            return 1
         if args.package:
+            kinds = {(v, a): L["mesh"] for (v, a, m), L in limits(rows).items() if m == "cmps95"}
+            if len(set(kinds.values())) > 1:  # one table, one reference: no mix of the two
+                print("the cases' limits come from different meshes ("
+                      + ", ".join(f"{v} {a}: {k}" for (v, a), k in sorted(kinds.items()))
+                      + "); run the missing reference rows first", file=sys.stderr)  # fmt: skip
+                return 1
             PACKAGE_TABLE.write_text(package_table(rows))
             print(f"wrote {PACKAGE_TABLE}")
         else:

@@ -137,17 +137,23 @@ def package_table(rows: list[dict], reference: tuple[str, str] | None = None) ->
     absolute for CSDM15 (a volume fraction). ``bracket`` is the limit's own
     uncertainty in the same unit.
 
-    A row of another mesh kind than the one its limit comes from is left out (a
-    resolved-CSF run while only the voxels have a limit): the two kinds mesh the CSF
-    layer differently (one voxel against the anatomical 3 mm, brain nodes tied to the
-    dura or not), so the other kind's limit is not shown as that run's error; such a
-    run's report says its mesh was not measured. Other elements of the same mesh kind
-    are kept (the element does not change the model's limit).
+    Both mesh kinds discretise one continuum, a 3 mm CSF layer: the voxel CSF is
+    one voxel across (thicker than 3 mm at 4 and 6 mm, one element through its
+    thickness, brain nodes tied to the dura) and becomes the same layer only as the
+    voxels shrink well below 3 mm, while the resolved layer has it at every
+    resolution. So where a case's limit comes from the resolved CSF, every row is
+    given against it: a voxel row's deviation is then its whole discretization
+    error, the one-voxel layer's included. Where only the voxels have a limit, the
+    resolved rows are left out: the voxel series' "limit" at 3 mm is the plateau of
+    the one-voxel layer, not the model's converged answer, so it is not shown as a
+    resolved run's error (such a run's report says its mesh was not measured).
+    Other elements of the same mesh kind are kept (the element does not change the
+    model's limit).
     """
     lim = limits(rows, reference)
     rows = [r for r in rows
             if (L := lim.get((r["variant"], r["axis"], "cmps95"))) is None
-            or L["mesh"] == r["mesh"]]  # fmt: skip
+            or L["mesh"] == r["mesh"] or L["mesh"].startswith("resolved")]  # fmt: skip
     out = [
         "# Expected discretization error of the paper's metrics on the built-in head, per",
         "# (mesh, element, resolution, variant, axis): one 215 ms cycle, MMA mean peak",

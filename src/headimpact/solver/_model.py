@@ -1,7 +1,11 @@
 """Preprocessing: a HexMesh plus materials → the arrays the time loop reads.
 
 Elements are reordered so that each material group is one contiguous slice;
-rigid (skull) elements are dropped from the element arrays. Nodal sums use a
+rigid (skull) elements are dropped from the element arrays. On a mesh where only
+part of the elements are the voxel cube (a resolved CSF layer, smoothed
+interfaces) the cubes come first, as the uniform gradient block, and the others
+after them (:mod:`headimpact.solver._blocks`); a group is then one material in one
+block. Nodal sums use a
 node-centric gather (each node reads its ≤ K incident element-corner forces)
 rather than a scatter, which is the fastest layout in JAX on CPU and GPU (SPEC §7).
 """
@@ -17,6 +21,7 @@ import numpy as np
 from headimpact.errors import InputError
 from headimpact.geometry import BRAIN_BULK, REGION_ID, REGION_NAME, HexMesh
 from headimpact.materials import DISSIPATION_KINDS, tension_share
+from headimpact.solver._blocks import BlockedElement, Blocks
 from headimpact.solver.elements import Element, Reference, reference_geometry
 
 __all__ = ["Arrays", "Group", "Model", "build_model"]
@@ -25,6 +30,9 @@ __all__ = ["Arrays", "Group", "Model", "build_model"]
 @dataclass(frozen=True)
 class Group:
     """A contiguous slice ``[start, stop)`` of the sorted elements sharing one material.
+
+    On a mesh in two gradient blocks a material has one group in each block it
+    occurs in (``block`` 0: the uniform cubes, 1: the rest; always 0 otherwise).
 
     Its integration points are the slices ``[q n + start, q n + stop)`` of the
     point axis (q < ``n_points``), so the material state of the group has
@@ -35,6 +43,7 @@ class Group:
     start: int
     stop: int
     regions: tuple[str, ...]
+    block: int = 0
 
     @property
     def dissipation(self) -> str:
@@ -46,8 +55,10 @@ class Arrays(NamedTuple):
     """Device arrays of a model (component-major: node arrays are ``(3, n_nodes)``)."""
 
     conn: Any  # (8, n_el) int32 node ids per corner
-    B: Any  # (8, 3) uniform mesh or (8, 3, n_el), 1/m: the uniform (element-mean) gradient
-    element: Any  # the element formulation's constants (Element.prepare)
+    # (8, 3) uniform mesh or (8, 3, n_el), 1/m: the uniform (element-mean) gradient;
+    # Blocks((8, 3), (8, 3, n_rest)) on a mesh in two gradient blocks
+    B: Any
+    element: Any  # the element formulation's constants (Element.prepare), per block if split
     volume: Any  # (n_el,) m³
     lame: Any  # (2, n_el) λ, μ of the material tangent at F = I, Pa (stable step)
     # (n_el,) share of the P-wave modulus that stiffens in tension (materials.tension_share)
@@ -71,10 +82,16 @@ class Model:
     n_elements_total: int
     region: np.ndarray  # region id per sorted element
     uniform: bool  # one uniform gradient B for every element (a voxel mesh)
+    n_uniform: int  # elements on the uniform path (the first ones): all, some (blocks) or 0
     skull_nodes: np.ndarray
     center: np.ndarray
     characteristic_length: np.ndarray  # per sorted element, m
-    element: Element
+    element: Element  # the formulation the step runs (a BlockedElement on a split mesh)
+
+    @property
+    def split(self) -> bool:
+        """True where the elements are in two gradient blocks (see :mod:`~._blocks`)."""
+        return 0 < self.n_uniform < len(self.order)
 
 
 def _is_rigid(material: Any) -> bool:
@@ -141,21 +158,60 @@ def _sort_by_material(region: np.ndarray, materials: Mapping):
     return mats, order, gid[order]
 
 
-def _groups(mats: list, gid_sorted: np.ndarray, region_sorted: np.ndarray) -> tuple[Group, ...]:
+def _groups(mats: list, gid_sorted: np.ndarray, region_sorted: np.ndarray,
+            n_uniform: int) -> tuple[Group, ...]:  # fmt: skip
+    """One group per run of one material within one block of the sorted elements."""
+    block = (np.arange(len(gid_sorted)) >= n_uniform).astype(int) if n_uniform else \
+        np.zeros(len(gid_sorted), int)  # fmt: skip
+    cut = np.flatnonzero((np.diff(gid_sorted) != 0) | (np.diff(block) != 0)) + 1
     groups = []
-    for g, mat in enumerate(mats):
-        idx = np.flatnonzero(gid_sorted == g)
-        regs = tuple(REGION_NAME.get(int(r), str(r)) for r in np.unique(region_sorted[idx]))
-        groups.append(Group(mat, int(idx[0]), int(idx[-1] + 1), regs))
+    for a, b in zip(np.r_[0, cut], np.r_[cut, len(gid_sorted)], strict=True):
+        regs = tuple(REGION_NAME.get(int(r), str(r)) for r in np.unique(region_sorted[a:b]))
+        groups.append(Group(mats[gid_sorted[a]], int(a), int(b), regs, int(block[a])))
     return tuple(groups)
 
 
-def _element_arrays(element: Element, Xe: np.ndarray, mats: list, gid: np.ndarray, f):
+def _cube_mask(Bf: np.ndarray) -> np.ndarray:
+    """Elements whose uniform gradient is the mesh's most common one (its voxel cube), (n_el,).
+
+    Equal to the tolerance of the uniform-mesh test (1e-9 of the largest entry).
+    """
+    n = len(Bf)
+    tol = 1e-9 * np.abs(Bf).max()
+    flat = Bf.reshape(n, -1)
+    _, first, counts = np.unique(np.round(flat / (1e3 * tol)), axis=0, return_index=True,
+                                 return_counts=True)  # fmt: skip
+    mode = flat[first[np.argmax(counts)]]
+    return np.all(np.abs(flat - mode) <= tol + 1e-9 * np.abs(mode), axis=1)
+
+
+def _blocks(element: Element, Bf: np.ndarray, gid: np.ndarray) -> tuple[np.ndarray, int]:
+    """The permutation that puts the cubes first (by material within each block), and their count.
+
+    The identity and ``n_el`` (every element uniform) or 0 (a multi-point element,
+    or no cube) where the mesh is not split.
+    """
+    n = len(gid)
+    if element.n_points != 1:
+        return np.arange(n), 0
+    cube = _cube_mask(Bf)
+    if cube.all():
+        return np.arange(n), n
+    if not cube.any():
+        return np.arange(n), 0
+    perm = np.lexsort((gid, ~cube))  # stable: block first, then material, then mesh order
+    return perm, int(cube.sum())
+
+
+def _element_arrays(element: Element, Xe: np.ndarray, Bf: np.ndarray, V: np.ndarray,
+                    mats: list, gid: np.ndarray, f, n_uniform: int):  # fmt: skip
     """The per-element fields of :class:`Arrays` in dtype ``f``, and uniform?, L_e, ρ V.
 
-    ``Xe`` (n_el, 8, 3) sorted corner coordinates, m; ``gid`` the material of each.
+    ``Xe`` (n_el, 8, 3) sorted corner coordinates, m, with their gradients ``Bf`` and
+    volumes ``V`` (:func:`reference_geometry`); ``gid`` the material of each;
+    ``element`` a :class:`BlockedElement` where the first ``n_uniform`` < n_el are
+    the uniform block.
     """
-    Bf, V = reference_geometry(Xe)
     rho = np.array([mats[g].density for g in gid])
     mu = np.array([mats[g].shear_modulus for g in gid])
     bulk = np.array([mats[g].bulk_modulus for g in gid])
@@ -164,10 +220,19 @@ def _element_arrays(element: Element, Xe: np.ndarray, mats: list, gid: np.ndarra
     data = element.prepare(Reference(Bf, V, Xe), mu, bulk)
     length = V ** (1.0 / 3.0)
     uniform = bool(np.allclose(Bf, Bf[:1], rtol=1e-9, atol=1e-9 * np.abs(Bf).max()))
-    B = Bf[0] if uniform else np.transpose(Bf, (1, 2, 0))
+
+    def cast(d):
+        return type(d)(*(np.asarray(x).astype(f) for x in d))
+
+    if isinstance(element, BlockedElement):
+        B = Blocks(Bf[0].astype(f), np.transpose(Bf[n_uniform:], (1, 2, 0)).astype(f))
+        data = Blocks(cast(data.uniform), cast(data.rest))
+    else:
+        B = (Bf[0] if uniform else np.transpose(Bf, (1, 2, 0))).astype(f)
+        data = cast(data)
     fields = {
-        "B": B.astype(f),
-        "element": type(data)(*(np.asarray(x).astype(f) for x in data)),
+        "B": B,
+        "element": data,
         "volume": V.astype(f),
         "lame": np.stack([bulk - 2.0 * mu / 3.0, mu]).astype(f),
         "tension": np.array([share[g] for g in gid]).astype(f),
@@ -217,11 +282,20 @@ def build_model(
     center = np.zeros(3) if center is None else np.asarray(center, dtype=float)
     region = np.asarray(mesh.region)
     mats, order, gid_sorted = _sort_by_material(region, materials)
+    Xe = np.asarray(mesh.nodes)[np.asarray(mesh.elements)[order]]
+    Bf, V = reference_geometry(Xe)
+    perm, n_uniform = _blocks(element, Bf, gid_sorted)
+    order, gid_sorted, Xe, Bf, V = order[perm], gid_sorted[perm], Xe[perm], Bf[perm], V[perm]
+    split = 0 < n_uniform < len(order)
+    if split:
+        element = BlockedElement(element, n_uniform)
     conn = np.asarray(mesh.elements)[order].astype(np.int32)
     f = np.dtype(dtype)
     fields, uniform, length, m_el = _element_arrays(
-        element, np.asarray(mesh.nodes)[conn], mats, gid_sorted, f
+        element, Xe, Bf, V, mats, gid_sorted, f, n_uniform
     )
+    if not split:
+        n_uniform = len(order) if uniform else 0
     mass, free, skull = _nodal(mesh, conn, m_el, fixed_dofs)
     arrays = Arrays(
         conn=conn.T.copy(),
@@ -234,11 +308,12 @@ def build_model(
     )
     return Model(
         arrays=arrays,
-        groups=_groups(mats, gid_sorted, region[order]),
+        groups=_groups(mats, gid_sorted, region[order], n_uniform if split else 0),
         order=order,
         n_elements_total=mesh.n_elements,
         region=region[order],
         uniform=uniform,
+        n_uniform=n_uniform,
         skull_nodes=skull,
         center=center,
         characteristic_length=length,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
 import numbers
 import os
@@ -12,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from headimpact.errors import InputError, ParameterError
+from headimpact.errors import CheckpointError, InputError, ParameterError
 from headimpact.geometry import REGION_NAME, HexMesh
 from headimpact.materials import auto_wave_speed_cap, cap_wave_speed
 from headimpact.precision import as_dtype
@@ -41,7 +42,10 @@ from headimpact.solver._timestep import (
 )
 from headimpact.solver.elements import DEFAULT_ELEMENT, make_element
 
-__all__ = ["Solver"]
+__all__ = ["Solver", "ORDER_KEY"]
+
+#: The checkpoint entry (:meth:`Solver.state_to_dict`) naming the solver's element order.
+ORDER_KEY = "element_order_sha256"
 
 
 def compiler_options() -> dict[str, bool]:
@@ -213,6 +217,9 @@ class Solver:
             mesh, materials, self.dtype, self.element, center=center, fixed_dofs=fixed
         )
         self.arrays = jax.device_put(self.model.arrays)
+        #: the formulation the step runs: ``element`` itself, or on a mesh in two gradient
+        #: blocks (a resolved CSF layer) the same element on each (solver._blocks)
+        self._element = self.model.element
         self._driven = jnp.asarray(driven.T, self.dtype)
         fn = None
         if prescribed is not None:
@@ -224,7 +231,7 @@ class Solver:
         self._set_step(power_iterations, b1, dt, output_interval)
         self.physics = Physics(
             self.model.groups,
-            self.element,
+            self._element,
             kinematics,
             fn,
             frame,
@@ -238,7 +245,7 @@ class Solver:
     # -- construction helpers ----------------------------------------------------
     def _set_step(self, power_iterations: int, b1: float, dt, output_interval: float) -> None:
         """Critical, stable and output-grid steps of the undeformed model (s)."""
-        lam = max_eigenvalue(self.element, self.arrays, power_iterations)
+        lam = max_eigenvalue(self._element, self.arrays, power_iterations)
         self.omega_max = math.sqrt(lam)
         self.dt_critical = stable_step(lam, 1.0, b1)
         self.dt_stable = self.safety * self.dt_critical
@@ -254,7 +261,7 @@ class Solver:
         self._chunk = jax.jit(self._run_chunk, compiler_options=compiler_options())
         self._steps = jax.jit(self._run_steps, compiler_options=compiler_options())
         self._fields = jax.jit(_strain_fields)
-        self._stiffening = jax.jit(lambda arr, u: jnp.max(self.element.stiffening(
+        self._stiffening = jax.jit(lambda arr, u: jnp.max(self._element.stiffening(
             arr.element, arr.B, element_state(arr, u, u, 0.0)[1], arr.tension)))  # fmt: skip
         self._force = jax.jit(
             lambda arr, s: internal_force(self.physics, arr, s.u, s.v, s.material, s.dt)[0]
@@ -364,6 +371,7 @@ class Solver:
             "n_elements": self.n_elements,
             "n_nodes": self.mesh.n_nodes,
             "uniform_gradients": self.model.uniform,
+            "uniform_elements": self.model.n_uniform,
             "element": self.element.name,
             "stabilisation": self.element.stabilisation,
             "frame": self.physics.frame,
@@ -496,12 +504,36 @@ class Solver:
         return state.t()
 
     def state_to_dict(self, state: SolverState) -> dict[str, np.ndarray]:
-        """Checkpoint form of ``state``: a flat dict of numpy arrays."""
-        return state_to_dict(state)
+        """Checkpoint form of ``state``: a flat dict of numpy arrays.
+
+        It names the solver's element order (:data:`ORDER_KEY`, a digest): per-element
+        and per-point arrays are in that order, which depends on the mesh, the
+        materials and how the solver sorts them.
+        """
+        return {**state_to_dict(state), ORDER_KEY: self._order_digest()}
 
     def state_from_dict(self, data: Mapping[str, np.ndarray]) -> SolverState:
-        """Inverse of :meth:`state_to_dict` (bit for bit)."""
-        return state_from_dict(self._template(), dict(data))
+        """Inverse of :meth:`state_to_dict` (bit for bit).
+
+        A state in another element order is a :class:`CheckpointError`. One without the
+        digest (written before headimpact sorted a mesh into gradient blocks) is in the
+        order of a model that is not split, so it is refused only on a split model.
+        """
+        have = data.get(ORDER_KEY)
+        if (have is None and self.model.split) or (
+            have is not None and not np.array_equal(np.asarray(have), self._order_digest())
+        ):
+            raise CheckpointError(
+                "the checkpoint's solver state is in another element order than this run's "
+                f"({self.model.n_uniform} of {self.n_elements} elements on the uniform-gradient "
+                "path): it was written by another headimpact version or mesh; run this study "
+                "again without --resume (or with the version that wrote it)"
+            )
+        return state_from_dict(self._template(), {k: v for k, v in data.items() if k != ORDER_KEY})
+
+    def _order_digest(self) -> np.ndarray:
+        h = hashlib.sha256(np.ascontiguousarray(self.model.order, np.int64).tobytes())
+        return np.frombuffer(h.digest(), np.uint8).copy()
 
     def _template(self) -> SolverState:
         """A state of this model's structure (shapes, dtypes) without running anything."""
@@ -531,7 +563,7 @@ class Solver:
         nq, n = self.element.n_points, g.stop - g.start
         if nq == 1:
             return x
-        Vp = np.asarray(self.element.point_volumes(self.arrays.element, self.arrays.volume))
+        Vp = np.asarray(self._element.point_volumes(self.arrays.element, self.arrays.volume))
         w = np.stack([Vp[q * self.n_elements + g.start : q * self.n_elements + g.stop]
                       for q in range(nq)])  # fmt: skip
         return np.sum(w * x.reshape(nq, n), axis=0) / np.sum(w, axis=0)

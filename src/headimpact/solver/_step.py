@@ -29,6 +29,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
+from headimpact.solver import _blocks
 from headimpact.solver import _kernel as k
 from headimpact.solver._scalarize import Unsupported, scalarize
 
@@ -109,13 +110,13 @@ def element_state(arr, u, v, dt):
     see no spurious stretching in either frame.
     """
     cu = k.corners(u, arr.conn)
-    H = k.gradient(cu, arr.B)
+    H = _blocks.gradient(cu, arr.B)
     return (cu, *_kinematics(arr, H, k.corners(v, arr.conn), dt))
 
 
 def _kinematics(arr, H, cv, dt):
     """F, cof(F), J and the mid-step L from the element-mean H and corner velocities."""
-    Fdot = k.gradient(cv, arr.B)
+    Fdot = _blocks.gradient(cv, arr.B)
     F = H + jnp.eye(3, dtype=H.dtype)[:, :, None]
     cof, J = k.cofactor(F)
     cof_mid, J_mid = k.cofactor(F - 0.5 * dt * Fdot)
