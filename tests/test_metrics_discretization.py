@@ -65,3 +65,46 @@ def test_a_run_outside_the_table_is_told_so(change, words):
         assert e["deviation"] is None and "outside the table" in e["text"] and words in e["text"]
     if not kw["builtin"]:
         assert "does not apply" in out["statement"]
+
+
+def _synthetic_row(mesh, metric, dev, **kw):
+    return {
+        "mesh": mesh,
+        "element": "c3d8r",
+        "resolution_mm": 4.0,
+        "variant": "he",
+        "axis": "coronal",
+        "metric": metric,
+        "value": 0.0,
+        "limit": 0.0,
+        "deviation": dev,
+        "bracket": 0.05,
+        "absolute": metric == "csdm15",
+        "method": "finest of two (spread)",
+        "limit_from": "resolved c3d8r at 6/4 mm",
+        **kw,
+    }
+
+
+def test_a_voxel_run_is_told_what_the_resolved_layer_gives_at_its_resolution(monkeypatch):
+    """With the limit from the resolved CSF, a voxel row's deviation is mostly its one-voxel
+    layer: the entry says what the resolved layer at the same resolution is off."""
+    import headimpact.metrics._discretization as d
+
+    rows = [_synthetic_row("voxels", "cmps95", 0.90), _synthetic_row("resolved", "cmps95", 0.0),
+            _synthetic_row("voxels", "csdm15", 0.47)]  # fmt: skip
+    monkeypatch.setattr(d, "discretization_table", lambda: {"meta": {"source": "s"}, "row": rows})
+    kw = dict(builtin=True, element="c3d8r", resolution_mm=4.0, loading=LOADING)
+    entries = {
+        e["metric"]: e for e in error_bars(_cycles(), mesh="voxels", rows=0, **kw)["entries"]
+    }
+    assert entries["cmps95"]["deviation"] == 0.90 and entries["cmps95"]["resolved_deviation"] == 0.0
+    assert entries["cmps95"]["text"].endswith(
+        "; with the CSF resolved (csf_layer_rows = 4): +0.0 % ± 5.0 %"
+    )
+    assert entries["csdm15"]["resolved_deviation"] is None  # no resolved csdm15 row
+    assert "CSF resolved" not in entries["csdm15"]["text"]
+    # a resolved run gets its own row and no hint
+    res = {e["metric"]: e for e in error_bars(_cycles(), mesh="resolved", rows=4, **kw)["entries"]}
+    assert res["cmps95"]["deviation"] == 0.0 and res["cmps95"]["resolved_deviation"] is None
+    assert "csf_layer_rows" not in res["cmps95"]["text"]

@@ -58,6 +58,10 @@ class ErrorBar:
         for CSDM15); None outside the table.
     text : str
         One sentence for the report.
+    resolved_deviation : float or None
+        For a voxel-CSF run: the deviation of the same resolution and element with the
+        CSF layer resolved (4 rows), where the table has it (what ``[head]
+        csf_layer_rows = 4`` would give at the same brain resolution).
     """
 
     variant: str
@@ -67,6 +71,7 @@ class ErrorBar:
     deviation: float | None
     bracket: float | None
     text: str
+    resolved_deviation: float | None = None
 
     def as_dict(self) -> dict:
         """Plain-Python fields (JSON)."""
@@ -100,18 +105,23 @@ def _find(mesh, element, res, variant, axis, metric):
     return None
 
 
-def _bar(variant, case, key, value, where, found) -> ErrorBar:
+def _amount(row) -> str:
+    dev, br = row["deviation"], row["bracket"]
+    return f"{dev:+.3f} ± {br:.3f}" if row["absolute"] else f"{100 * dev:+.1f} % ± {100 * br:.1f} %"
+
+
+def _bar(variant, case, key, value, where, found, resolved=None) -> ErrorBar:
     name = PAPER_METRICS[key][1]
     shown = f"{value:.3f}" if key == "csdm15" else f"{value:.4g}"
     if found is None:
         return ErrorBar(variant, case, key, value, None, None,
                         f"{name} {shown}: outside the table ({where})")  # fmt: skip
-    dev, br = found["deviation"], found["bracket"]
-    amount = (f"{dev:+.3f} ± {br:.3f}" if found["absolute"]
-              else f"{100 * dev:+.1f} % ± {100 * br:.1f} %")  # fmt: skip
-    text = (f"{name} {shown}: {where}, {amount} from the limit "
+    text = (f"{name} {shown}: {where}, {_amount(found)} from the limit "
             f"({found['method']}, {found['limit_from']})")  # fmt: skip
-    return ErrorBar(variant, case, key, value, dev, br, text)
+    if resolved is not None:
+        text += f"; with the CSF resolved (csf_layer_rows = 4): {_amount(resolved)}"
+    return ErrorBar(variant, case, key, value, found["deviation"], found["bracket"], text,
+                    None if resolved is None else resolved["deviation"])  # fmt: skip
 
 
 def error_bars(cycles: list[dict], *, builtin: bool, mesh: str, rows: int, element: str,
@@ -153,6 +163,9 @@ def error_bars(cycles: list[dict], *, builtin: bool, mesh: str, rows: int, eleme
         for key, (metric, _) in PAPER_METRICS.items():
             found = (_find(kind, element, resolution_mm, row["variant"], case, metric)
                      if builtin and same else None)  # fmt: skip
+            resolved = None
+            if found is not None and kind == "voxels":
+                resolved = _find("resolved", element, resolution_mm, row["variant"], case, metric)
             why = where
             if not builtin:
                 why = "the table was measured on the built-in head, not this segmentation"
@@ -161,7 +174,7 @@ def error_bars(cycles: list[dict], *, builtin: bool, mesh: str, rows: int, eleme
                        "sagittal (36 rad/s) 15 ms pulses")  # fmt: skip
             elif found is None:
                 why = f"{where} was not measured"
-            entries.append(_bar(row["variant"], case, key, float(row[key]), why, found))
+            entries.append(_bar(row["variant"], case, key, float(row[key]), why, found, resolved))
     measured = sorted({(r["resolution_mm"], r["element"], r["mesh"])
                        for r in discretization_table()["row"]})  # fmt: skip
     listing = ", ".join(f"{h:g} mm {e} ({m})" for h, e, m in measured)
