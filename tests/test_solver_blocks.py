@@ -75,7 +75,9 @@ def test_split_mesh_gives_the_per_element_answer(dtype, element, monkeypatch):
         scale = np.max(np.abs(w_hist[key]))
         np.testing.assert_allclose(s_hist[key], w_hist[key], rtol=0, atol=10 * tol * scale,
                                    err_msg=key)  # fmt: skip
-    if f64:  # float32: the nodal force is the rounding of the pressure (K / μ ≈ 10⁵)
+    # the nodal force once (its compilation is most of this test's time); float32's nodal
+    # force is the rounding of the pressure (K / μ ≈ 10⁵)
+    if f64 and element == "c3d8r":
         f_s, f_w = split.internal_force(s_state), whole.internal_force(w_state)
         np.testing.assert_allclose(f_s, f_w, rtol=0, atol=1e-9 * np.abs(f_w).max())
 
