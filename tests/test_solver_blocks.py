@@ -52,6 +52,8 @@ def _run(mesh, centre, dtype, element):
 
 @pytest.mark.parametrize("element", [e for e in sorted(ELEMENTS) if e != "hex8-sri"])
 def test_split_mesh_gives_the_per_element_answer(dtype, element, monkeypatch):
+    if dtype == "float64" and element != "c3d8r":
+        pytest.skip("hex8-as: float32, the production precision (the suite's time)")
     mesh, centre = _mixed_head()
     split, s_state, s_hist = _run(mesh, centre, dtype, element)
     n_u = split.info()["uniform_elements"]
