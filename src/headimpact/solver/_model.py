@@ -81,12 +81,16 @@ class Model:
     order: np.ndarray  # sorted element k is original element order[k]
     n_elements_total: int
     region: np.ndarray  # region id per sorted element
-    uniform: bool  # one uniform gradient B for every element (a voxel mesh)
     n_uniform: int  # elements on the uniform path (the first ones): all, some (blocks) or 0
     skull_nodes: np.ndarray
     center: np.ndarray
     characteristic_length: np.ndarray  # per sorted element, m
     element: Element  # the formulation the step runs (a BlockedElement on a split mesh)
+
+    @property
+    def uniform(self) -> bool:
+        """One uniform gradient B for every element (a voxel mesh)."""
+        return self.n_uniform == len(self.order)
 
     @property
     def split(self) -> bool:
@@ -160,9 +164,8 @@ def _sort_by_material(region: np.ndarray, materials: Mapping):
 
 def _groups(mats: list, gid_sorted: np.ndarray, region_sorted: np.ndarray,
             n_uniform: int) -> tuple[Group, ...]:  # fmt: skip
-    """One group per run of one material within one block of the sorted elements."""
-    block = (np.arange(len(gid_sorted)) >= n_uniform).astype(int) if n_uniform else \
-        np.zeros(len(gid_sorted), int)  # fmt: skip
+    """One group per run of one material within one block (from ``n_uniform`` on: block 1)."""
+    block = (np.arange(len(gid_sorted)) >= n_uniform).astype(int)
     cut = np.flatnonzero((np.diff(gid_sorted) != 0) | (np.diff(block) != 0)) + 1
     groups = []
     for a, b in zip(np.r_[0, cut], np.r_[cut, len(gid_sorted)], strict=True):
@@ -188,16 +191,15 @@ def _cube_mask(Bf: np.ndarray) -> np.ndarray:
 def _blocks(element: Element, Bf: np.ndarray, gid: np.ndarray) -> tuple[np.ndarray, int]:
     """The permutation that puts the cubes first (by material within each block), and their count.
 
-    The identity and ``n_el`` (every element uniform) or 0 (a multi-point element,
-    or no cube) where the mesh is not split.
+    Not split (the identity): every element a cube (count n_el, the voxel mesh's
+    uniform path), no cube, or a multi-point element on a mesh that is not all
+    cubes (count 0: every element per element).
     """
     n = len(gid)
-    if element.n_points != 1:
-        return np.arange(n), 0
     cube = _cube_mask(Bf)
     if cube.all():
         return np.arange(n), n
-    if not cube.any():
+    if element.n_points != 1 or not cube.any():
         return np.arange(n), 0
     perm = np.lexsort((gid, ~cube))  # stable: block first, then material, then mesh order
     return perm, int(cube.sum())
@@ -205,12 +207,12 @@ def _blocks(element: Element, Bf: np.ndarray, gid: np.ndarray) -> tuple[np.ndarr
 
 def _element_arrays(element: Element, Xe: np.ndarray, Bf: np.ndarray, V: np.ndarray,
                     mats: list, gid: np.ndarray, f, n_uniform: int):  # fmt: skip
-    """The per-element fields of :class:`Arrays` in dtype ``f``, and uniform?, L_e, ρ V.
+    """The per-element fields of :class:`Arrays` in dtype ``f``, L_e and ρ V.
 
     ``Xe`` (n_el, 8, 3) sorted corner coordinates, m, with their gradients ``Bf`` and
     volumes ``V`` (:func:`reference_geometry`); ``gid`` the material of each;
-    ``element`` a :class:`BlockedElement` where the first ``n_uniform`` < n_el are
-    the uniform block.
+    the first ``n_uniform`` elements are cubes (:func:`_blocks`): all of them (one
+    shared B), some (``element`` is then a :class:`BlockedElement`) or none.
     """
     rho = np.array([mats[g].density for g in gid])
     mu = np.array([mats[g].shear_modulus for g in gid])
@@ -219,7 +221,6 @@ def _element_arrays(element: Element, Xe: np.ndarray, Bf: np.ndarray, V: np.ndar
     share = [tension_share(m) for m in mats]
     data = element.prepare(Reference(Bf, V, Xe), mu, bulk)
     length = V ** (1.0 / 3.0)
-    uniform = bool(np.allclose(Bf, Bf[:1], rtol=1e-9, atol=1e-9 * np.abs(Bf).max()))
 
     def cast(d):
         return type(d)(*(np.asarray(x).astype(f) for x in d))
@@ -228,7 +229,7 @@ def _element_arrays(element: Element, Xe: np.ndarray, Bf: np.ndarray, V: np.ndar
         B = Blocks(Bf[0].astype(f), np.transpose(Bf[n_uniform:], (1, 2, 0)).astype(f))
         data = Blocks(cast(data.uniform), cast(data.rest))
     else:
-        B = (Bf[0] if uniform else np.transpose(Bf, (1, 2, 0))).astype(f)
+        B = (Bf[0] if n_uniform == len(gid) else np.transpose(Bf, (1, 2, 0))).astype(f)
         data = cast(data)
     fields = {
         "B": B,
@@ -238,7 +239,7 @@ def _element_arrays(element: Element, Xe: np.ndarray, Bf: np.ndarray, V: np.ndar
         "tension": np.array([share[g] for g in gid]).astype(f),
         "rho_c_l": np.stack([rho, c, length], axis=1).astype(f),
     }
-    return fields, uniform, length, rho * V
+    return fields, length, rho * V
 
 
 def _nodal(mesh: HexMesh, conn: np.ndarray, element_mass: np.ndarray, fixed_dofs):
@@ -291,11 +292,7 @@ def build_model(
         element = BlockedElement(element, n_uniform)
     conn = np.asarray(mesh.elements)[order].astype(np.int32)
     f = np.dtype(dtype)
-    fields, uniform, length, m_el = _element_arrays(
-        element, Xe, Bf, V, mats, gid_sorted, f, n_uniform
-    )
-    if not split:
-        n_uniform = len(order) if uniform else 0
+    fields, length, m_el = _element_arrays(element, Xe, Bf, V, mats, gid_sorted, f, n_uniform)
     mass, free, skull = _nodal(mesh, conn, m_el, fixed_dofs)
     arrays = Arrays(
         conn=conn.T.copy(),
@@ -308,11 +305,10 @@ def build_model(
     )
     return Model(
         arrays=arrays,
-        groups=_groups(mats, gid_sorted, region[order], n_uniform if split else 0),
+        groups=_groups(mats, gid_sorted, region[order], n_uniform if split else len(order)),
         order=order,
         n_elements_total=mesh.n_elements,
         region=region[order],
-        uniform=uniform,
         n_uniform=n_uniform,
         skull_nodes=skull,
         center=center,

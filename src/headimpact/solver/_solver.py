@@ -217,9 +217,6 @@ class Solver:
             mesh, materials, self.dtype, self.element, center=center, fixed_dofs=fixed
         )
         self.arrays = jax.device_put(self.model.arrays)
-        #: the formulation the step runs: ``element`` itself, or on a mesh in two gradient
-        #: blocks (a resolved CSF layer) the same element on each (solver._blocks)
-        self._element = self.model.element
         self._driven = jnp.asarray(driven.T, self.dtype)
         fn = None
         if prescribed is not None:
@@ -231,7 +228,7 @@ class Solver:
         self._set_step(power_iterations, b1, dt, output_interval)
         self.physics = Physics(
             self.model.groups,
-            self._element,
+            self.model.element,
             kinematics,
             fn,
             frame,
@@ -245,7 +242,7 @@ class Solver:
     # -- construction helpers ----------------------------------------------------
     def _set_step(self, power_iterations: int, b1: float, dt, output_interval: float) -> None:
         """Critical, stable and output-grid steps of the undeformed model (s)."""
-        lam = max_eigenvalue(self._element, self.arrays, power_iterations)
+        lam = max_eigenvalue(self.model.element, self.arrays, power_iterations)
         self.omega_max = math.sqrt(lam)
         self.dt_critical = stable_step(lam, 1.0, b1)
         self.dt_stable = self.safety * self.dt_critical
@@ -261,7 +258,7 @@ class Solver:
         self._chunk = jax.jit(self._run_chunk, compiler_options=compiler_options())
         self._steps = jax.jit(self._run_steps, compiler_options=compiler_options())
         self._fields = jax.jit(_strain_fields)
-        self._stiffening = jax.jit(lambda arr, u: jnp.max(self._element.stiffening(
+        self._stiffening = jax.jit(lambda arr, u: jnp.max(self.model.element.stiffening(
             arr.element, arr.B, element_state(arr, u, u, 0.0)[1], arr.tension)))  # fmt: skip
         self._force = jax.jit(
             lambda arr, s: internal_force(self.physics, arr, s.u, s.v, s.material, s.dt)[0]
@@ -563,7 +560,7 @@ class Solver:
         nq, n = self.element.n_points, g.stop - g.start
         if nq == 1:
             return x
-        Vp = np.asarray(self._element.point_volumes(self.arrays.element, self.arrays.volume))
+        Vp = np.asarray(self.model.element.point_volumes(self.arrays.element, self.arrays.volume))
         w = np.stack([Vp[q * self.n_elements + g.start : q * self.n_elements + g.stop]
                       for q in range(nq)])  # fmt: skip
         return np.sum(w * x.reshape(nq, n), axis=0) / np.sum(w, axis=0)
