@@ -287,10 +287,26 @@ class Solver:
         return jax.lax.fori_loop(0, n, body, state)
 
     def _run_chunk(self, arr, state, n, dt):
+        # n steps, then the record of the state reached, whose kinetic energy needs the
+        # velocity of one trial step beyond it: n + 1 passes of ONE step body, the last
+        # taken for its velocity only (its state is not kept). A trial step written after
+        # the loop compiled the step's force a second time (≈ 25 % of the chunk's compile
+        # time, the largest part of the test suite's cost), for the same arithmetic.
         hi, lo = state.time[0], state.time[1]
-        state = self._run_steps(arr, state, n, dt)
-        v_next = self._step(arr, state, hi + (lo + n.astype(dt.dtype) * dt), dt).v
-        rec = record(self.physics, arr, state, self._brain_idx, v_next)
+        shape = jax.eval_shape(lambda s: record(self.physics, arr, s, self._brain_idx, s.v),
+                               state)  # fmt: skip
+        rec0 = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), shape)
+
+        def body(i, carry):
+            s, rec = carry
+            new = self._step(arr, s, hi + (lo + i.astype(dt.dtype) * dt), dt)
+            last = i == n
+            rec = jax.lax.cond(last, lambda: record(self.physics, arr, s, self._brain_idx, new.v),
+                               lambda: rec)  # fmt: skip
+            s = jax.tree.map(lambda a, b: jnp.where(last, a, b), s, new)
+            return s, rec
+
+        state, rec = jax.lax.fori_loop(0, n + 1, body, (state, rec0))
         rec["e_start"] = state.e_start
         return state, rec
 
