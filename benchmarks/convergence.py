@@ -137,7 +137,14 @@ def study_metrics(path: Path) -> dict:
         "peak_mps95": float(col["mps95"].max()),
         "residual": float(col["mps95"][-1] / col["mps95"].max()),
         "hg_ratio": float(np.max(hg[loaded] / internal[loaded])),
+        # the materials' split of the work into stored and dissipated energy (the CSF's
+        # Prony branches keep a small-strain ψ, off where a CSF point is sheared far)
         "balance": float(np.abs(stored + spent - work).max() / np.abs(work).max()),
+        # the integrator's own balance: kinetic energy + work of the internal forces
+        # against the work of the frame forces (independent of the materials' split)
+        "work_balance": float(
+            np.abs(col["kinetic"] + col["internal_work"] - work).max() / np.abs(work).max()
+        ),
         "steps": int(info.get("steps", 0)),
         "solve_s": float(info.get("solve_s", 0.0)),
         "elements": int(info.get("n_deformable", 0)),

@@ -154,3 +154,28 @@ def test_bad_prony_parameters(g, tau, name):
 def test_stress_needs_a_time_increment():
     with pytest.raises(ParameterError, match="dt"):
         VISCO.stress(jnp.eye(3), VISCO.init_state((), jnp.float64), None)
+
+
+def test_the_dissipated_energy_keeps_float32_resolution_where_the_branch_energy_is_large():
+    # A CSF point (the preset: μ 0.5 kPa, g 0.8, τ 1.25 ms) sheared to γ = 20 and back in
+    # 16 000 steps of 0.3 µs, as a strongly sheared point of a resolved CSF layer is: its
+    # branch energy w|Q|² reaches ~1e10 J/m³, and |Q_new|² − |Q_old|² written as a
+    # difference of squares left the float32 running sum 4.7e-4 from float64 (3e-5 now).
+    from headimpact.materials import load_library
+
+    csf = load_library().preset("csf")
+    n, dt = 16000, 3e-7
+
+    def dissipated(dtype):
+        def body(st, t):
+            gam = 20.0 * jnp.sin(jnp.pi * t / (n * dt)) ** 2
+            F = jnp.eye(3, dtype=dtype).at[0, 1].set(gam)
+            return csf.stress(F, st, jnp.asarray(dt, dtype))[1], None
+
+        ts = jnp.arange(1, n + 1, dtype=dtype) * dt
+        st, _ = jax.jit(lambda s: jax.lax.scan(body, s, ts))(csf.init_state((), dtype))
+        return float(st.dissipated)
+
+    with jax.enable_x64(True):
+        ref = dissipated(jnp.float64)
+    assert abs(dissipated(jnp.float32) / ref - 1.0) < 1.5e-4

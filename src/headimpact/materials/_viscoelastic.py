@@ -86,7 +86,13 @@ class Viscoelastic(Wrapper):
     strain). The branch power is Q_i : Ċ̄/2 (integrated with the trapezoidal rule)
     and the dissipation increment is power minus Δψ_i, so
     ``strain_energy + dissipated_energy`` equals the work ∫P:dF to second order
-    in dt also at finite strain; pure relaxation is accounted exactly.
+    in dt also at finite strain; pure relaxation is accounted exactly. The split
+    between the two is the small-strain one: far beyond it (a CSF point sheared to
+    γ ≈ 5 and back) ψ_i exceeds the work done and the dissipation turns negative,
+    their sum still the work. In float32 such a point's running dissipation, of
+    order ψ, then loses the work's digits: the integrator's own balance (kinetic
+    energy + internal work = external work) is the check that holds there
+    (``benchmarks/NOTES.md``, "The stored/dissipated split of the CSF").
 
     Parameters
     ----------
@@ -199,16 +205,20 @@ class Viscoelastic(Wrapper):
             c1[..., None, None] * x_new + c0[..., None, None] * x_old
         )
 
-        # Maxwell-branch bookkeeping: power Q:dC̄/2 (trapezoidal) minus change of ψ.
+        # Maxwell-branch bookkeeping: power Q:dC̄/2 (trapezoidal) minus change of ψ, with
+        # ψ_i = w_i |Q_i|², written as one contraction (Q_old + Q_new):(¼ ΔC̄ − w_i ΔQ_i):
+        # |Q_new|² − |Q_old|² as a difference of squares lost the increment to float32
+        # rounding where ψ is large (a strongly sheared CSF point), and the running sum
+        # drifted (benchmarks/NOTES.md, "The stored/dissipated split of the CSF").
         q_old, q_new = g * x_old + state.h, g * x_new + h
-        w = self._branch_energy_weights(F.dtype)
-        power = 0.25 * jnp.sum((q_old + q_new) * (cbar - state.cbar)[..., None, :, :], (-3, -2, -1))
-        dpsi = jnp.sum(w * (jnp.sum(q_new**2, (-2, -1)) - jnp.sum(q_old**2, (-2, -1))), -1)
+        w = self._branch_energy_weights(F.dtype)[:, None, None]
+        dcbar = 0.25 * (cbar - state.cbar)[..., None, :, :]
+        increment = jnp.sum((q_old + q_new) * (dcbar - w * (q_new - q_old)), (-3, -2, -1))
 
         Fbar = j13[..., None, None] * F
         tau_v = dev(Fbar @ jnp.sum(h, axis=-3) @ jnp.swapaxes(Fbar, -1, -2))
         P = P_iso + self.base.volumetric_stress(F) + tau_v @ FinvT
-        return P, ViscoState(h, X, cbar, state.dissipated + power - dpsi)
+        return P, ViscoState(h, X, cbar, state.dissipated + increment)
 
     def strain_energy(self, F: jnp.ndarray, state: ViscoState) -> jnp.ndarray:
         """Stored energy (1 − Σg) W_dev + Σ ψ_i + W_vol in J/m³ (state returned at F)."""
