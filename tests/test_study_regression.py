@@ -3,7 +3,11 @@
 ``tests/data/tiny_regression.json`` holds every metric of ``summary.json`` and
 ``cycles.csv`` of the built-in ``tiny`` study, float32 and float64, written by
 ``python tests/tiny_regression.py`` at commit 548abe2 (before the plan → execute →
-finalise redesign). On the CPU model that wrote it the numbers must agree to the
+finalise redesign), re-written at adefdf8: the output record taken in the chunk's last
+pass of the step loop moved the recorded kinetic energy (and, in float32, MPS95 and
+MPSR95) by their last digit, and the Prony branches' dissipation written as one
+contraction moved viscous_dissipated; every cycle metric and every other entry kept
+its last digit. On the CPU model that wrote it the numbers must agree to the
 last digit; another CPU contracts other multiply-adds (FMA), so there they must agree
 to a relative 1e-9 (float64) or 2e-3 (float32; two cycles of ringing grow the
 rounding), with a threshold fraction (CSDM, CSRDM) allowed to move by one element.
