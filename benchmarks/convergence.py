@@ -129,6 +129,8 @@ def study_metrics(path: Path) -> dict:
     col = {k: np.asarray(v, float) for k, v in hist.items() if k not in ("variant", "case")}
     internal, hg = col["internal"], col["hourglass"]
     loaded = internal > 0.1 * internal.max()
+    spent_m = col["damage_dissipated"] + col["viscous_dissipated"]
+    took = internal + spent_m > 0.1 * (internal + spent_m).max()
     stored = col["kinetic"] + internal + hg
     spent = col["bulk_viscous"] + col["damage_dissipated"] + col["viscous_dissipated"]
     work = col["external_work"]
@@ -137,6 +139,10 @@ def study_metrics(path: Path) -> dict:
         "peak_mps95": float(col["mps95"].max()),
         "residual": float(col["mps95"][-1] / col["mps95"].max()),
         "hg_ratio": float(np.max(hg[loaded] / internal[loaded])),
+        # against what the materials took of the work (stored + dissipated), as the
+        # report's guideline now divides: the stored energy alone is inflated where the
+        # CSF's branch energy outgrows the work (the resolved sagittal rows)
+        "hg_ratio_work": float(np.max(hg[took] / (internal + spent_m)[took])),
         # the materials' split of the work into stored and dissipated energy (the CSF's
         # Prony branches keep a small-strain ψ, off where a CSF point is sheared far)
         "balance": float(np.abs(stored + spent - work).max() / np.abs(work).max()),

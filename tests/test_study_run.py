@@ -564,6 +564,22 @@ def test_force_replaces_a_study_only_once_the_new_one_is_complete(tiny, tmp_path
     assert _rows(out / "cycles.csv") == _rows(tiny / "cycles.csv")
 
 
+def test_the_hourglass_ratio_divides_by_what_the_materials_took_of_the_work(tiny):
+    # stored + dissipated (viscous, damage), not the stored energy alone: a Prony CSF
+    # point sheared far stores more branch energy than the work done and dissipates the
+    # difference negatively, which made a resolved head's 28 % hourglass ratio read 0.01 %
+    summary = json.loads((tiny / "summary.json").read_text())
+    for run, h in zip(summary["runs"], summary["histories"], strict=True):
+        took = np.asarray(h["internal"]) + np.asarray(h["viscous_dissipated"]) + np.asarray(
+            h["damage_dissipated"])  # fmt: skip
+        ok = took > 1e-3 * took.max()
+        want = np.max(np.asarray(h["hourglass"])[ok] / took[ok])
+        assert run["hourglass_ratio_max"] == pytest.approx(want, rel=1e-9)
+    # the tiny Mullins run dissipates: the two divisors differ there
+    mullins = summary["histories"][[r["variant"] for r in summary["runs"]].index("mullins")]
+    assert np.max(mullins["damage_dissipated"]) > 0.05 * np.max(mullins["internal"])
+
+
 def test_the_hourglass_guideline_is_for_artificial_stabilisation_only(tiny, tmp_path):
     # C3D8R's hourglass energy is an artefact held to the 5 % guideline; hex8-as's
     # stabilisation energy is the physical bending energy the one-point rule misses.

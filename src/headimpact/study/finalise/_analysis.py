@@ -298,11 +298,22 @@ def _risk_warnings(chosen) -> list[str]:
 
 
 def _stabilisation_ratios(run) -> tuple[float, float] | None:
-    """(largest, at the internal-energy peak) stabilisation/internal energy ratio of a run."""
+    """(largest, at the internal-energy peak) stabilisation/internal energy ratio of a run.
+
+    The internal energy is what the materials took of the work: stored plus dissipated
+    (viscous and damage), as Abaqus's ALLIE counts it. The stored energy alone is not a
+    safe divisor: a Prony CSF point sheared far beyond small strain stores more branch
+    energy than the work done and "dissipates" the difference negatively (their sum is
+    the work), which hid a resolved 4 mm head's hourglass energy behind 1.8e4 J of it
+    (``benchmarks/NOTES.md``, "The stored/dissipated split of the CSF").
+    """
     h = run.history
     if not (h and "hourglass" in h and "internal" in h and len(h["internal"])):
         return None
-    internal, stab = np.asarray(h["internal"]), np.asarray(h["hourglass"])
+    internal, stab = np.asarray(h["internal"], float), np.asarray(h["hourglass"])
+    for spent in ("viscous_dissipated", "damage_dissipated"):
+        if spent in h:
+            internal = internal + np.asarray(h[spent], float)
     ok = internal > 1e-3 * internal.max() if internal.max() > 0 else internal > 0
     if not ok.any():
         return None
@@ -330,7 +341,8 @@ def _hourglass_warning(results, stabilisation: str) -> list[str]:
     level = "exceeds" if worst > HOURGLASS_LIMIT else "stays below"
     advice = "; treat strains with caution and refine the mesh." if worst > HOURGLASS_LIMIT else "."
     return [
-        f"Hourglass energy: the largest hourglass/internal energy ratio is "
+        f"Hourglass energy: the largest ratio of hourglass to internal energy (stored + "
+        f"dissipated by the materials) is "
         f"{100 * worst:.2f} % ({key}; {100 * at_peak:.2f} % at the peak of internal "
         f"energy), which {level} the {100 * HOURGLASS_LIMIT:g} % guideline" + advice
     ]
