@@ -129,20 +129,20 @@ def study_metrics(path: Path) -> dict:
     col = {k: np.asarray(v, float) for k, v in hist.items() if k not in ("variant", "case")}
     internal, hg = col["internal"], col["hourglass"]
     loaded = internal > 0.1 * internal.max()
-    spent_m = col["damage_dissipated"] + col["viscous_dissipated"]
-    took = internal + spent_m > 0.1 * (internal + spent_m).max()
+    took = internal + col["damage_dissipated"] + col["viscous_dissipated"]  # the materials'
+    took_loaded = took > 0.1 * took.max()
     stored = col["kinetic"] + internal + hg
-    spent = col["bulk_viscous"] + col["damage_dissipated"] + col["viscous_dissipated"]
+    spent = col["bulk_viscous"] + took - internal
     work = col["external_work"]
     return {
         **{k: float(cycle[k]) for k in ("cmps95", "csdm15", "cmpsr95")},
         "peak_mps95": float(col["mps95"].max()),
         "residual": float(col["mps95"][-1] / col["mps95"].max()),
         "hg_ratio": float(np.max(hg[loaded] / internal[loaded])),
-        # against what the materials took of the work (stored + dissipated), as the
-        # report's guideline now divides: the stored energy alone is inflated where the
-        # CSF's branch energy outgrows the work (the resolved sagittal rows)
-        "hg_ratio_work": float(np.max(hg[took] / (internal + spent_m)[took])),
+        # against what the materials took of the work (stored + dissipated), the report's
+        # divisor (loaded: above a tenth of its peak, as hg_ratio): the stored energy alone
+        # is inflated where the CSF's branch energy outgrows the work (resolved sagittal rows)
+        "hg_ratio_work": float(np.max(hg[took_loaded] / took[took_loaded])),
         # the materials' split of the work into stored and dissipated energy (the CSF's
         # Prony branches keep a small-strain ψ, off where a CSF point is sheared far)
         "balance": float(np.abs(stored + spent - work).max() / np.abs(work).max()),

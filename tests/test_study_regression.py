@@ -8,10 +8,11 @@ pass of the step loop moved the recorded kinetic energy (and, in float32, MPS95 
 MPSR95) by their last digit, and the Prony branches' dissipation written as one
 contraction moved viscous_dissipated; every cycle metric and every other entry kept
 its last digit. Re-written at 56ab879: the runs' hourglass ratios now divide by the
-materials' stored + dissipated energy (nothing else moved). On the CPU model that wrote it the numbers must agree to the
-last digit; another CPU contracts other multiply-adds (FMA), so there they must agree
-to a relative 1e-9 (float64) or 2e-3 (float32; two cycles of ringing grow the
-rounding), with a threshold fraction (CSDM, CSRDM) allowed to move by one element.
+materials' stored + dissipated energy (nothing else moved). On the CPU model that
+wrote it the numbers must agree to the last digit; another CPU contracts other
+multiply-adds (FMA), so there they must agree to a relative 1e-9 (float64) or 2e-3
+(float32; two cycles of ringing grow the rounding), with a threshold fraction (CSDM,
+CSRDM) allowed to move by one element.
 """
 
 import json

@@ -598,3 +598,10 @@ def test_the_hourglass_guideline_is_for_artificial_stabilisation_only(tiny, tmp_
     (run,) = res.runs
     assert run.info["stabilisation"] == "physical" and run.info["stabilisation_ratio_max"] > 0
     assert "hourglass_ratio_max" not in run.info
+    # the same divisor in float32, the production precision: stored + dissipated
+    h = run.history
+    took = np.asarray(h["internal"], float) + np.asarray(h["viscous_dissipated"]) + np.asarray(
+        h["damage_dissipated"])  # fmt: skip
+    ok = took > 1e-3 * took.max()
+    want = np.max(np.asarray(h["hourglass"])[ok] / took[ok])
+    assert run.info["stabilisation_ratio_max"] == pytest.approx(want, rel=1e-9)
