@@ -293,6 +293,10 @@ def test_too_large_step_raises_instability_with_context():
     err = info.value
     assert err.region == "white_matter" and 0 <= err.element < mesh.n_elements
     assert "smaller" in str(err) and err.time > 0
+    # the message also names the element that set the step at the last good output
+    stiff, region = solver.stiffest_element(err.state)
+    assert 0 <= stiff < mesh.n_elements and region == "white_matter"
+    assert f"element {stiff} (region white_matter) was the stiffest" in str(err)
     assert isinstance(err.history["time"], np.ndarray)
     assert np.all(np.isfinite(np.asarray(err.state.u)))
 

@@ -132,13 +132,14 @@ def test_the_stiffening_bound_covers_the_tangent_frequency_of_a_compressible_blo
 
 def test_compressed_block_takes_smaller_steps_and_converges_in_energy():
     """A block released from 30 % compression: the step follows the stiffening, and the energy
-    error of the variable-step scheme falls at second order with the safety factor."""
+    error of the variable-step scheme falls at second order with the safety factor, from the
+    production safety 0.8 down."""
     mesh = block((4, 4, 4))
     X = mesh.nodes
     u0 = np.zeros_like(X)
     u0[:, 2] = -0.3 * X[:, 2] * np.sin(np.pi * X[:, 0] / 0.04) ** 2  # up to 30 % shorter
     errors = []
-    for safety in (0.7, 0.35):
+    for safety in (0.8, 0.4):
         s = Solver(mesh, {"white_matter": SOFT}, output_interval=5e-3, dtype="float64",
                    bulk_viscosity=(0.0, 0.0), safety=safety)  # fmt: skip
         state = s.init(u0=u0)
@@ -151,12 +152,14 @@ def test_compressed_block_takes_smaller_steps_and_converges_in_energy():
         total = h["kinetic"] + h["internal"] + h["hourglass"]
         assert h["kinetic"].max() > 0.2 * e0
         errors.append(np.abs(total - e0).max() / e0)
-    # about O(dt²): halving the step divides the error by 3.5–4.3 (measured 0.066 → 0.0154;
-    # 0.053 → 0.0153 with the bound before the share). This compressible block (K/μ = 100,
-    # J 0.78–1.28) is at the edge of stability at the production safety 0.8 with either
-    # bound (0.32 and 0.15 at 0.8; 0.33 and 1.0 at 0.85), although the bound covers its
-    # tangent frequency (the test above): the step is re-estimated once per 5 ms interval.
-    assert errors[0] < 0.1 and errors[1] < 0.3 * errors[0] and errors[1] < 0.02, errors
+    # about O(dt²): measured 0.143 → 0.026 (0.0072 at 0.2). This compressible block (K/μ =
+    # 100, J 0.78–1.28) stiffens within one 5 ms output interval (≈ 10 steps) by more than
+    # the safety factor covers: with the step fixed from each interval's start it was at the
+    # edge of stability at 0.8 (0.32; 0.33 and 1.0 at 0.85, two versions of the bound) and
+    # fails here. Chunks bounded by the stiffening extrapolated to their end (the loop's
+    # _bounded_end) keep it stable to 0.95 (0.19 at 0.85, 0.28 at 0.95). Their extra step
+    # changes cost it at lower safety: 0.106 at 0.7, where the fixed-start step gave 0.066.
+    assert errors[0] < 0.2 and errors[1] < 0.3 * errors[0] and errors[1] < 0.04, errors
 
 
 def test_float32_clock_lands_on_every_output_time(dtype):

@@ -38,7 +38,8 @@ Formulation
   :math:`\Delta t_{crit} = (2/\omega_{max})(\sqrt{1+b_1^2}-b_1)`. The step is
   adaptive by default: every output interval it is
   :math:`s\,\Delta t_{crit}/\sqrt{r}` with r the largest element stiffening ratio
-  of the current state (``Element.stiffening``) and safety s =
+  (``Element.stiffening``) of the current state and of its displacement
+  extrapolated to the interval's end, :math:`u + \tau v`, and safety s =
   :data:`DEFAULT_SAFETY` = 0.8; ``adaptive=False`` (or a given ``dt``) fixes it
   for the run with s = :data:`FIXED_STEP_SAFETY` = 0.6, room for elements
   compressed to ≈ 0.67 of their size. Each output interval is filled by a whole
@@ -132,7 +133,8 @@ Methods (``state`` is a :class:`SolverState`, an immutable NamedTuple pytree):
 - ``state_to_dict(state)`` / ``state_from_dict(dict)``: checkpoint as a flat
   dict of numpy arrays (``np.savez``-able); resuming is bit-for-bit.
 - ``internal_force(state) -> (n_nodes, 3)`` N; ``time(state)`` s; ``info()``;
-  ``stiffening(state)``, ``step_size(stiffening)``, ``worst_element(state)``;
+  ``stiffening(state, ahead=0)``, ``step_size(stiffening)``, ``worst_element(state)``,
+  ``stiffest_element(state)``;
   ``adopt(state)`` (a state of another solver of the same model); attributes ``element``, ``dt``,
   ``dt_stable``, ``dt_critical``, ``steps_per_output``, ``n_elements``.
 

@@ -3,13 +3,15 @@
 Each chunk runs whole steps from the current time to the next output time
 (a multiple of ``output_interval``, or ``t_end``): ``n = ceil(Δ / dt_max)``
 steps of ``Δ / n``, where ``dt_max`` is the solver's stable step for the
-current state (:meth:`Solver.step_size`; adaptive by default). The time is
+state at the chunk's end (:meth:`Solver.step_size`; adaptive by default; a chunk
+whose elements stiffen fast is shorter, :func:`_bounded_end`). The time is
 advanced here in float64 (the state carries it as a two-part sum, so it does not
 drift in float32), so output times are exact and a resumed run reproduces an
 uninterrupted one bit for bit. The loop reads the solver only through its
 public members (``output_interval``, ``dt``, ``dtype``, ``noise_energy``,
-``stiffening``, ``step_size``, ``run_chunk``, ``set_time``, ``worst_element``,
-and for sampled maxima ``maxima_interval``, ``run_steps``, ``sample_maxima``).
+``adaptive``, ``stiffening``, ``step_size``, ``run_chunk``, ``set_time``,
+``worst_element``, ``stiffest_element``, and for sampled maxima
+``maxima_interval``, ``run_steps``, ``sample_maxima``).
 
 With ``maxima_interval`` Δ > 0 the chunks also end at the multiples of Δ (the
 frames): there the running maxima take the state's values
@@ -124,18 +126,22 @@ def run_chunks(solver, state, t_end: float, progress: Callable | bool | None,
     records = []
     t = state.t()
     tol = 1e-6 * solver.dt
-    stiff = solver.stiffening(state)
     wall0, step0, t_start = time.perf_counter(), int(state.step), t
     good = state  # the last checked state (an output time)
     while t < t_end - tol:
         t_out = _next_multiple(t, out, tol, t_end)
         t_next = min(t_out, _next_multiple(t, frame, tol, t_end)) if frame else t_out
         at_output = t_next >= t_out - tol
-        new, rec, t_new, dt = _chunk(solver, state, t, t_out if at_output else t_next, stiff,
-                                     at_output)  # fmt: skip
+        t_to = t_out if at_output else t_next
+        if solver.adaptive:  # a chunk short enough that its elements stiffen little in it
+            t_to, stiff = _bounded_end(solver, state, t, t_to)
+            at_output = at_output and t_to >= t_out - tol
+        else:
+            stiff = 1.0
+        new, rec, t_new, dt = _chunk(solver, state, t, t_to, stiff, at_output)
         if frame and _on_grid(t_new, frame, tol):
             new = solver.sample_maxima(new)
-        if not at_output:  # a frame between two outputs
+        if not at_output:  # a frame (or a shorter chunk) between two outputs
             state, t = new, t_new
             continue
         rec = jax.device_get(rec)
@@ -145,7 +151,7 @@ def run_chunks(solver, state, t_end: float, progress: Callable | bool | None,
             raise _instability(solver, new, good, t_new, history_to_numpy(records), why)
         if on_output is not None:
             rec.update(on_output(new))
-        state, t, stiff = new, t_new, float(rec["stiffening"])
+        state, t = new, t_new
         good = state
         records.append(rec)
         if progress:
@@ -157,6 +163,35 @@ def run_chunks(solver, state, t_end: float, progress: Callable | bool | None,
                  "eta_s": wall * (t_end - t) / max(t - t_start, 1e-12)}
             )  # fmt: skip
     return state, history_to_numpy(records)
+
+
+#: Largest growth of the stiffening ratio that one chunk may see (:func:`_bounded_end`).
+CHUNK_GROWTH = 1.2
+#: Shortest chunk that :func:`_bounded_end` makes, in steps.
+MIN_CHUNK_STEPS = 8
+
+
+def _bounded_end(solver, state, t: float, t_to: float) -> tuple[float, float]:
+    """The end of the next chunk (≤ ``t_to``) and the stiffening ratio its step must allow.
+
+    A chunk's step is fixed while it runs, so it must be stable for the state at the
+    chunk's end. The ratio r is taken now and at the displacement extrapolated to the
+    chunk's end, u + τ v (:meth:`Solver.stiffening`). Where r grows by more than
+    :data:`CHUNK_GROWTH` over τ, τ is halved, down to :data:`MIN_CHUNK_STEPS` steps,
+    so the extrapolation is short enough to be right and the step follows the
+    stiffening as it happens. A thin sheared CSF row stiffens by 1.5–1.9× in 0.5 ms
+    (the resolved 3 mm head under the sagittal pulse, 3–5 ms), more than the safety
+    factor covers: a step fixed from the chunk's start let that run diverge.
+    Everything here depends only on the state, so a resumed run takes the same chunks.
+    """
+    now = solver.stiffening(state)
+    shortest = MIN_CHUNK_STEPS * solver.step_size(now)
+    tau = t_to - t
+    while True:
+        ahead = solver.stiffening(state, ahead=tau)
+        if ahead <= CHUNK_GROWTH * now or tau <= shortest:
+            return t + tau, max(now, ahead)
+        tau *= 0.5
 
 
 def _chunk(solver, state, t: float, t_next: float, stiff: float, record: bool):
@@ -190,11 +225,13 @@ def _on_grid(t: float, interval: float, tol: float) -> bool:
 def _instability(solver, bad, good, t, history, why) -> InstabilityError:
     """The error of a diverged chunk: where, when, the last good state and the history."""
     element, region = solver.worst_element(bad)
+    stiff, stiff_region = solver.stiffest_element(good)
     err = InstabilityError(
         f"the explicit integration diverged ({why}) at t = {t * 1e3:.4f} ms in element "
-        f"{element} (region {region}); try a smaller safety factor or time step "
-        f"(last step {float(bad.dt):.3e} s), check units (Pa, kg/m³, m) and the element "
-        "quality there"
+        f"{element} (region {region}); at the last good output, t = {good.t() * 1e3:.4f} ms, "
+        f"element {stiff} (region {stiff_region}) was the stiffest and set the step; try a "
+        f"smaller safety factor or time step (last step {float(bad.dt):.3e} s), check units "
+        "(Pa, kg/m³, m) and the element quality there"
     )
     err.time, err.element, err.region = t, element, region
     err.state, err.history = good, history

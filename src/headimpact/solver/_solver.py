@@ -258,8 +258,13 @@ class Solver:
         self._chunk = jax.jit(self._run_chunk, compiler_options=compiler_options())
         self._steps = jax.jit(self._run_steps, compiler_options=compiler_options())
         self._fields = jax.jit(_strain_fields)
-        self._stiffening = jax.jit(lambda arr, u: jnp.max(self.model.element.stiffening(
-            arr.element, arr.B, element_state(arr, u, u, 0.0)[1], arr.tension)))  # fmt: skip
+
+        def ratios(arr, u):
+            H = element_state(arr, u, u, 0.0)[1]
+            return self.model.element.stiffening(arr.element, arr.B, H, arr.tension)
+
+        self._stiffening = jax.jit(lambda arr, u, v, ahead: jnp.max(ratios(arr, u + ahead * v)))
+        self._stiffest = jax.jit(lambda arr, u: jnp.argmax(ratios(arr, u)))
         self._force = jax.jit(
             lambda arr, s: internal_force(self.physics, arr, s.u, s.v, s.material, s.dt)[0]
         )
@@ -345,13 +350,20 @@ class Solver:
         """``state`` with its time set to ``t`` (s, float64)."""
         return state._replace(time=jnp.asarray(split_time(t, self.dtype)))
 
-    def stiffening(self, state: SolverState) -> float:
+    def stiffening(self, state: SolverState, ahead: float = 0.0) -> float:
         """Largest stiffening ratio of the elements of ``state`` (1 undeformed).
 
         Each element's own bound (:meth:`Element.stiffening`): its critical
-        frequency² grows by this factor when it is compressed or sheared.
+        frequency² grows by this factor when it is compressed or sheared. With
+        ``ahead`` = τ (s) it is the ratio at the displacement extrapolated τ ahead,
+        u + τ v: what the loop uses to bound a chunk's step by the stiffening at its
+        end (:func:`~headimpact.solver._loop.run_chunks`).
         """
-        return float(self._stiffening(self.arrays, state.u))
+        return self._stiffening_of(state.u, state.v, ahead)
+
+    def _stiffening_of(self, u, v=None, ahead: float = 0.0) -> float:
+        v = u if v is None else v
+        return float(self._stiffening(self.arrays, u, v, self.dtype.type(ahead)))
 
     def step_size(self, stiffening: float = 1.0) -> float:
         """Stable step in s for a state whose largest element stiffening ratio is ``stiffening``.
@@ -418,7 +430,7 @@ class Solver:
         s = SolverState(
             step=jnp.zeros((), jnp.int32),
             time=jnp.zeros(2, f),
-            dt=jnp.asarray(self.step_size(float(self._stiffening(self.arrays, u))), f),
+            dt=jnp.asarray(self.step_size(self._stiffening_of(u)), f),
             u=u,
             v=node_field(v0),
             material=self._material_init(),
@@ -640,10 +652,18 @@ class Solver:
             raise ParameterError("t_end", t_end, f"≥ the current time {state.t()} s")
         return run_chunks(self, state, float(t_end), progress, on_output)
 
+    def stiffest_element(self, state: SolverState) -> tuple[int, str]:
+        """The element (original index) whose stiffening ratio sets the step, and its region."""
+        k = int(self._stiffest(self.arrays, state.u))
+        return int(self.model.order[k]), REGION_NAME.get(int(self.model.region[k]), "?")
+
     def worst_element(self, state: SolverState) -> tuple[int, str]:
         """The element (original index) with the largest |∂u/∂X| in ``state`` and its region.
 
-        A non-finite gradient counts as the largest: where a diverged run blew up.
+        A non-finite gradient counts as the largest. In a state that is NaN over a
+        region this is the region's first element in the solver's order, not where
+        the blow-up began: :func:`~headimpact.solver._loop.run_chunks` names the
+        stiffest element of the last good state beside it.
         """
         size = np.asarray(self._fields(self.arrays, state.u, state.v, state.dt)[2])
         size = np.where(np.isfinite(size), size, np.inf)
