@@ -168,6 +168,14 @@ def test_diverged_cycle_is_rerun_with_a_halved_step(tiny, tmp_path, monkeypatch)
     for c in ref:
         assert abs(got[c] / ref[c] - 1) < 0.01
     assert any("halved" in w for w in res.warnings)
+    # the warning says where it diverged, and the heartbeat said so while the run went on
+    assert any("halved" in w and " in element " in w for w in res.warnings)
+    beat = json.loads((tmp_path / "refined" / "checkpoints" / "he_sagittal.heartbeat.json")
+                      .read_text())  # fmt: skip
+    assert [r["cycle"] for r in beat["refinements"]] == [
+        r["cycle"] for r in run.info["refinements"]
+    ]
+    assert beat["refinements"][0]["where"].startswith("element ")
 
 
 def test_resume_after_kill_equals_uninterrupted_run(tiny, tmp_path):

@@ -20,10 +20,15 @@ class Bar:
         self._p, self._task, self._n = progress, task, n_cycles
         self._t0, self._steps0 = time.perf_counter(), None
 
-    def cycle(self, k: int) -> None:
-        """Show that cycle ``k`` (1-based) is running."""
+    def cycle(self, k: int, refinements: int = 0) -> None:
+        """Show that cycle ``k`` (1-based) is running, and at which step after reruns.
+
+        ``refinements``: how often a diverged cycle of the run was rerun with the
+        step halved (the bar then reads e.g. "2/5, step ÷4").
+        """
         if self._p is not None:
-            self._p.update(self._task, cycle=f"{k}/{self._n}")
+            rerun = f", step ÷{2**refinements}" if refinements else ""
+            self._p.update(self._task, cycle=f"{k}/{self._n}{rerun}")
 
     def update(self, t_s: float, steps: int | None = None) -> None:
         """Simulated time ``t_s`` (s) reached after ``steps`` total steps."""
@@ -85,7 +90,7 @@ class Bars:
                 continue
             self._seen[key] = beat["wall"]
             if beat["status"] == "running":
-                bar.cycle(beat["cycle"])
+                bar.cycle(beat["cycle"], len(beat.get("refinements", ())))
                 bar.update(beat["t_s"], beat["steps"])
             else:
                 bar.finish(beat["status"])

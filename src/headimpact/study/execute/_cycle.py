@@ -72,13 +72,16 @@ def run_cycle(run, solvers, solver, refine, state, t_end, bar, sampler,
                     _append_history(run, concat_history(parts))
                 raise
             finer = solvers.get(refine + 1)
-            run.info.setdefault("refinements", []).append(
-                {
-                    "cycle": len(run.cycles) + 1,
-                    "t_s": getattr(exc, "time", float("nan")),
-                    "dt_s": float(finer.dt),
-                }
-            )
+            refinement = {
+                "cycle": len(run.cycles) + 1,
+                "t_s": getattr(exc, "time", float("nan")),
+                "dt_s": float(finer.dt),
+                "where": f"element {getattr(exc, 'element', '?')} "
+                         f"({getattr(exc, 'region', '?')})",
+            }  # fmt: skip
+            run.info.setdefault("refinements", []).append(refinement)
+            if hasattr(bar, "refined"):
+                bar.refined(refinement)
             state, solver, refine = finer.adopt(state), finer, refine + 1
             run.info["refine"] = refine  # a checkpoint inside the cycle names the finer step
             if sampler is not None:

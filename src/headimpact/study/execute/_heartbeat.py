@@ -117,6 +117,16 @@ class Heartbeat:
         if self.stop_requested():
             raise Interrupted
 
+    def refined(self, refinement: dict) -> None:
+        """A diverged cycle is being rerun with a halved step: say so at once.
+
+        ``refinement`` (``cycle``, ``t_s``, ``dt_s``, ``where``) is appended to the
+        heartbeat's ``refinements``, so the study's bar and anyone watching the
+        heartbeat see the rerun now, not only in ``summary.json`` at the end.
+        """
+        self._state.setdefault("refinements", []).append(dict(refinement))
+        self._write()
+
     def finish(self, status: str) -> None:
         """The run ended with ``status``."""
         self._state["status"] = status

@@ -478,9 +478,10 @@ def _run_warnings(results) -> list[str]:
                 "was retried from its last checkpoint (only the cycle in progress was redone)."
             )
         for r in run.info.get("refinements", []):
+            where = f" in {r['where']}" if r.get("where") else ""
             out.append(
                 f"Run {run.variant}/{run.case}: cycle {r['cycle']} diverged at "
-                f"{r['t_s'] * 1e3:.1f} ms and was rerun from its start with the time step "
+                f"{r['t_s'] * 1e3:.1f} ms{where} and was rerun from its start with the time step "
                 f"halved to {r['dt_s'] * 1e6:.3g} µs (kept for the rest of the run): large "
                 "deformation shrinks the stable step."
             )
