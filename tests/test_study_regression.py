@@ -8,11 +8,7 @@ pass of the step loop moved the recorded kinetic energy (and, in float32, MPS95 
 MPSR95) by their last digit, and the Prony branches' dissipation written as one
 contraction moved viscous_dissipated; every cycle metric and every other entry kept
 its last digit. Re-written at 56ab879: the runs' hourglass ratios now divide by the
-materials' stored + dissipated energy (nothing else moved). Re-written when each
-chunk's step became the stable step of the stiffening extrapolated to the chunk's end
-(``solver/_loop.py``, ``_bounded_end``): a few outputs take one step more, and the cycle
-metrics moved by at most 3.3e-4 relative in float32 (CMPSR95), 3.7e-8 in float64
-(``benchmarks/NOTES.md``, "The resolved 3 mm sagittal divergence"). On the CPU model that
+materials' stored + dissipated energy (nothing else moved). On the CPU model that
 wrote it the numbers must agree to the last digit; another CPU contracts other
 multiply-adds (FMA), so there they must agree to a relative 1e-9 (float64) or 2e-3
 (float32; two cycles of ringing grow the rounding), with a threshold fraction (CSDM,

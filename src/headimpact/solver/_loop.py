@@ -169,6 +169,11 @@ def run_chunks(solver, state, t_end: float, progress: Callable | bool | None,
 CHUNK_GROWTH = 1.2
 #: Shortest chunk that :func:`_bounded_end` makes, in steps.
 MIN_CHUNK_STEPS = 8
+#: Largest growth of the excess stiffening r − 1 over a chunk that the linear
+#: extrapolation is trusted with (:func:`_bounded_end`).
+EXCESS_GROWTH = 10.0
+#: Stiffening ratio from which a chunk is bounded by the extrapolated one (:func:`_bounded_end`).
+BOUNDED_FROM = 10.0
 
 
 def _bounded_end(solver, state, t: float, t_to: float) -> tuple[float, float]:
@@ -179,19 +184,35 @@ def _bounded_end(solver, state, t: float, t_to: float) -> tuple[float, float]:
     chunk's end, u + τ v (:meth:`Solver.stiffening`). Where r grows by more than
     :data:`CHUNK_GROWTH` over τ, τ is halved, down to :data:`MIN_CHUNK_STEPS` steps,
     so the extrapolation is short enough to be right and the step follows the
-    stiffening as it happens. A thin sheared CSF row stiffens by 1.5–1.9× in 0.5 ms
-    (the resolved 3 mm head under the sagittal pulse, 3–5 ms), more than the safety
+    stiffening as it happens. A thin sheared CSF row stiffens by 1.3–1.9× in 0.5 ms
+    (the resolved 3 mm head under the sagittal pulse, 2–7.5 ms), more than the safety
     factor covers: a step fixed from the chunk's start let that run diverge.
+
+    Only where the deformation sets the step (r ≥ :data:`BOUNDED_FROM`, a step ≤ 0.32
+    of the undeformed one: the sheared thin rows of a resolved layer, where the safety
+    factor alone let the run diverge) and for motion that does not turn within the
+    chunk: the extrapolation is a straight line, and where the excess r − 1 would grow
+    by more than :data:`EXCESS_GROWTH` over the chunk it is not believed. Otherwise the
+    chunk keeps the step of r now, as every chunk did before. Small blocks ringing
+    through several periods of their modes in one output interval
+    (``tests/test_solver.py``: r − 1 = 0.005 now, 0.74 "ahead";
+    ``tests/test_solver_adaptive.py``, a block released from 30 % compression) lost
+    0.8–1.9 % of their energy conservation (0.066 → 0.11 at safety 0.7) to the extra
+    step changes when every chunk was bounded; below r = 10 their chunks are as before.
     Everything here depends only on the state, so a resumed run takes the same chunks.
     """
     now = solver.stiffening(state)
+    if now < BOUNDED_FROM:
+        return t_to, now
     shortest = MIN_CHUNK_STEPS * solver.step_size(now)
     tau = t_to - t
-    while True:
-        ahead = solver.stiffening(state, ahead=tau)
-        if ahead <= CHUNK_GROWTH * now or tau <= shortest:
-            return t + tau, max(now, ahead)
+    ahead = solver.stiffening(state, ahead=tau)
+    if ahead - 1.0 > EXCESS_GROWTH * (now - 1.0):
+        return t_to, now
+    while ahead > CHUNK_GROWTH * now and tau > shortest:
         tau *= 0.5
+        ahead = solver.stiffening(state, ahead=tau)
+    return t + tau, max(now, ahead)
 
 
 def _chunk(solver, state, t: float, t_next: float, stiff: float, record: bool):
