@@ -297,6 +297,7 @@ def test_too_large_step_raises_instability_with_context():
     stiff, region = solver.stiffest_element(err.state)
     assert 0 <= stiff < mesh.n_elements and region == "white_matter"
     assert f"element {stiff} (region white_matter) was the stiffest" in str(err)
+    assert err.stiffest == (stiff, region)
     assert isinstance(err.history["time"], np.ndarray)
     assert np.all(np.isfinite(np.asarray(err.state.u)))
 

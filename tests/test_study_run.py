@@ -176,6 +176,7 @@ def test_diverged_cycle_is_rerun_with_a_halved_step(tiny, tmp_path, monkeypatch)
         r["cycle"] for r in run.info["refinements"]
     ]
     assert beat["refinements"][0]["where"].startswith("element ")
+    assert "the step was set by element " in beat["refinements"][0]["where"]
 
 
 def test_resume_after_kill_equals_uninterrupted_run(tiny, tmp_path):

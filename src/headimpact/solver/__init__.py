@@ -38,8 +38,9 @@ Formulation
   :math:`\Delta t_{crit} = (2/\omega_{max})(\sqrt{1+b_1^2}-b_1)`. The step is
   adaptive by default: every output interval it is
   :math:`s\,\Delta t_{crit}/\sqrt{r}` with r the largest element stiffening ratio
-  (``Element.stiffening``) of the current state and of its displacement
-  extrapolated to the interval's end, :math:`u + \tau v`, and safety s =
+  (``Element.stiffening``) of the current state (where r ≥ 10, also of its
+  displacement extrapolated to the interval's end, :math:`u + \tau v`, with a
+  shorter chunk where r grows fast), and safety s =
   :data:`DEFAULT_SAFETY` = 0.8; ``adaptive=False`` (or a given ``dt``) fixes it
   for the run with s = :data:`FIXED_STEP_SAFETY` = 0.6, room for elements
   compressed to ≈ 0.67 of their size. Each output interval is filled by a whole
@@ -115,8 +116,10 @@ Methods (``state`` is a :class:`SolverState`, an immutable NamedTuple pytree):
   kinetic + internal + hourglass + bulk_viscous + damage + viscous ≈
   external_work + initial energy. On divergence it raises
   :class:`~headimpact.errors.InstabilityError` with attributes ``time``,
-  ``element`` (original index), ``region``, ``state`` (last good state, at the
-  start of the failed chunk) and ``history`` (everything up to it).
+  ``element`` (original index; in a state NaN over a region, its first element),
+  ``region``, ``stiffest`` ((element, region) that set the step at the last good
+  output), ``state`` (last good state, at the start of the failed chunk) and
+  ``history`` (everything up to it).
 - ``cycle_fields(state) -> dict`` of numpy arrays per element in the mesh's
   original order (NaN for rigid elements): ``cmps``, ``cmpsr`` (running maxima
   since the last reset), ``mps`` (current), ``eta``, ``wdev_max`` (J/m³).

@@ -255,5 +255,6 @@ def _instability(solver, bad, good, t, history, why) -> InstabilityError:
         "(Pa, kg/m³, m) and the element quality there"
     )
     err.time, err.element, err.region = t, element, region
+    err.stiffest = (stiff, stiff_region)
     err.state, err.history = good, history
     return err

@@ -13,10 +13,11 @@ from headimpact.solver import _kernel as k
 __all__ = ["DEFAULT_SAFETY", "FIXED_STEP_SAFETY", "max_eigenvalue", "stable_step"]
 
 #: Default safety factor on the critical step of the current state (adaptive step:
-#: the reference estimate divided by √(largest element stiffening ratio), now and at
-#: the displacement extrapolated to the output interval's end, re-evaluated every
-#: interval; :func:`headimpact.solver._kernel.stiffening`). It covers the Lanczos
-#: estimate's approach from below and what the linear extrapolation misses.
+#: the reference estimate divided by √(largest element stiffening ratio), re-evaluated
+#: every output interval, and where the ratio is ≥ 10 also at the displacement
+#: extrapolated to the chunk's end; :func:`headimpact.solver._kernel.stiffening`,
+#: ``_loop._bounded_end``). It covers the Lanczos estimate's approach from below and
+#: the deformation within one chunk that the extrapolation does not bound.
 DEFAULT_SAFETY = 0.8
 #: Safety factor of a fixed step (``adaptive=False``): the step is set once from the
 #: undeformed mesh, and an element compressed to a stretch λ_min has a critical

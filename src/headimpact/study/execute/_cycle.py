@@ -76,9 +76,8 @@ def run_cycle(run, solvers, solver, refine, state, t_end, bar, sampler,
                 "cycle": len(run.cycles) + 1,
                 "t_s": getattr(exc, "time", float("nan")),
                 "dt_s": float(finer.dt),
-                "where": f"element {getattr(exc, 'element', '?')} "
-                         f"({getattr(exc, 'region', '?')})",
-            }  # fmt: skip
+                "where": _where(exc),
+            }
             run.info.setdefault("refinements", []).append(refinement)
             if hasattr(bar, "refined"):
                 bar.refined(refinement)
@@ -95,6 +94,15 @@ def run_cycle(run, solvers, solver, refine, state, t_end, bar, sampler,
                 _append_field(run, name, fields[name])
         run.cycles.append({"cycle": len(run.cycles) + 1})
         return new, solver, refine
+
+
+def _where(exc: InstabilityError) -> str:
+    """Where a diverged cycle blew up, and which element set the step before it."""
+    where = f"element {getattr(exc, 'element', '?')} ({getattr(exc, 'region', '?')})"
+    stiffest = getattr(exc, "stiffest", None)
+    if stiffest is not None:
+        where += f"; the step was set by element {stiffest[0]} ({stiffest[1]})"
+    return where
 
 
 def _segments(solver, start, state, t_end: float, parts: list, update, sampler, save):
