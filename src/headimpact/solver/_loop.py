@@ -47,7 +47,7 @@ _HELD_KEYS = ("kinetic", "internal", "hourglass", "viscous_dissipated", "damage_
               "bulk_viscous")  # fmt: skip
 
 #: record entries used by the loop's checks, not part of the history
-_INTERNAL_KEYS = ("external_work_abs", "e_start", "stiffening")
+_INTERNAL_KEYS = ("external_work_abs", "e_start")
 
 
 def history_to_numpy(records: list[dict]) -> dict[str, np.ndarray]:

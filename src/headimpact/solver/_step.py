@@ -320,9 +320,9 @@ def record(ph: Physics, arr, s, brain_idx, v_next) -> dict:
     The kinetic energy at step n is :math:`\tfrac12 \sum m\, v^{n-1/2}\cdot v^{n+1/2}`
     (``v_next`` from one trial step), the form that central differences conserve
     exactly together with the stored energy at u^n for a linear system; the plain
-    half-step :math:`\tfrac12 m |v^{n-1/2}|^2` is off by O((ω Δt)²). ``stiffening``
-    is the largest stiffening ratio over the elements (the adaptive step,
-    :meth:`Element.stiffening <headimpact.solver.elements.Element>`).
+    half-step :math:`\tfrac12 m |v^{n-1/2}|^2` is off by O((ω Δt)²). (The adaptive
+    step's stiffening ratio is not recorded: the loop takes it from the state at each
+    chunk's start, :meth:`Solver.stiffening`.)
     """
     el = ph.element
     cu = k.corners(s.u, arr.conn)
@@ -359,5 +359,4 @@ def record(ph: Physics, arr, s, brain_idx, v_next) -> dict:
         "external_work": s.w_external,
         "internal_work": s.w_internal,
         "external_work_abs": s.w_external_abs,
-        "stiffening": jnp.max(el.stiffening(arr.element, arr.B, H, arr.tension)),
     }
