@@ -79,8 +79,7 @@ def run_cycle(run, solvers, solver, refine, state, t_end, bar, sampler,
                 "where": _where(exc),
             }
             run.info.setdefault("refinements", []).append(refinement)
-            if hasattr(bar, "refined"):
-                bar.refined(refinement)
+            bar.refined(refinement)  # the run's Heartbeat: the rerun shows at once
             state, solver, refine = finer.adopt(state), finer, refine + 1
             run.info["refine"] = refine  # a checkpoint inside the cycle names the finer step
             if sampler is not None:
