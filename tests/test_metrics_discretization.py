@@ -30,12 +30,15 @@ def test_a_run_in_the_table_gets_its_deviation_and_source():
     assert set(entries) == {"cmps95", "csdm15", "cmpsr95", "mps95_peak"}  # cycle 1 only
     ref = _row("voxels", "c3d8r", 6.0, "he", "coronal", "cmps95")
     assert entries["cmps95"]["deviation"] == pytest.approx(ref["deviation"])
-    # the limit is the resolved-CSF head's (all four cases have it at 6 and 4 mm): the
-    # voxel head, its brain tied to the dura through one CSF voxel, reads far above it
+    # the limit is the resolved-CSF head's (all four cases have it at 6 and 4 mm, HE
+    # coronal at 3 mm too): the voxel head, its brain tied to the dura through one CSF
+    # voxel, reads far above it
     assert ref["limit_from"].startswith("resolved") and ref["deviation"] > 0.5
     resolved = _row("resolved", "c3d8r", 6.0, "he", "coronal", "cmps95")
     assert entries["cmps95"]["resolved_deviation"] == pytest.approx(resolved["deviation"])
-    assert abs(resolved["deviation"]) < 0.1
+    # the resolved 6 mm head is not converged either (HE coronal: -16 % against the 3 mm
+    # row), but it is far nearer the limit than the voxel head at the same resolution
+    assert abs(resolved["deviation"]) < ref["deviation"] / 2
     assert "with the CSF resolved (csf_layer_rows = 4)" in entries["cmps95"]["text"]
     text = entries["cmps95"]["text"]
     assert text.startswith("CMPS95 0.2612: at 6 mm c3d8r (voxel CSF), ")
