@@ -22,7 +22,7 @@ from headimpact.solver.elements import (
     hourglass_vectors,
     reference_geometry,
 )
-from headimpact.solver.elements._physical import stabilisation_stiffness
+from headimpact.solver.elements._physical import centre_parallelepiped, stabilisation_stiffness
 from headimpact.study._schema import ELEMENT_NAMES
 
 DATA = Path(__file__).parent / "data"
@@ -105,6 +105,25 @@ def test_physical_bending_block_does_not_lock_as_k_grows():
               for r in (1e4, 1e8)]  # fmt: skip
     top = [np.linalg.eigvalsh(Kh).max() for Kh in blocks]
     assert top[1] == pytest.approx(top[0], rel=1e-3)  # bounded as K/μ → ∞ (no locking)
+
+
+def test_physical_stabilisation_of_a_distorted_element_does_not_lock():
+    """A resolved CSF row, 6 × 6 × 0.75 mm, its outer face 12 % smaller (extruded from a
+    curved surface): not a parallelepiped. K_hg on the shape itself grew with K (×10⁵ from
+    K/μ = 10² to 10⁸: 3.6 → 4.8e5 N/m): the nearly incompressible CSF locked the layer, and
+    the smoothed torsion sphere read 17× its exact strain. On the element's centre
+    parallelepiped it is bounded, and a parallelepiped keeps its own."""
+    X = XI * np.array([0.003, 0.003, 0.000375])
+    X[X[:, 2] > 0, :2] *= 0.88
+    top = [np.linalg.eigvalsh(stabilisation_stiffness(X[None], np.array([r * 1e3]),
+                                                      np.array([1e3]))[0]).max()
+           for r in (1e2, 1e8)]  # fmt: skip
+    assert top[1] < 1.1 * top[0]
+    assert np.abs(centre_parallelepiped(X[None])[0] - X).max() > 1e-5  # it was distorted
+    sheared = (XI * np.array([0.003, 0.002, 0.001])) @ np.array([[1, 0.3, 0.1], [0, 1, 0.2],
+                                                                [0, 0, 1.0]]).T  # fmt: skip
+    np.testing.assert_allclose(centre_parallelepiped(sheared[None])[0], sheared, rtol=0,
+                               atol=1e-15)  # fmt: skip
 
 
 @pytest.mark.parametrize("element", ["hex8-sri", "hex8-as", "c3d8r"])

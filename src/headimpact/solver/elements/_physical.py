@@ -33,7 +33,10 @@ Poisson ratio, the incompressible limit included (tested: the block converges as
 K/μ → ∞). The ξηζ modes (h₄) have a bilinear divergence that no enhanced mode can
 relax: with the material's K they would lock, so their block uses the deviatoric
 part of the elasticity only (K = 0). For a parallelepiped the two blocks do not
-couple. The stabilisation material is the element's isotropic small-strain
+couple. A distorted element (smoothed interfaces, a resolved CSF layer) takes K_hg of
+its centre parallelepiped, x̄ + J₀ ξ_a (Puso's expansion about the element centre):
+on the distorted shape itself the bending modes keep a volume change that K locks.
+The stabilisation material is the element's isotropic small-strain
 elasticity at its initial (undamaged, instantaneous) moduli. No user parameter.
 """
 
@@ -50,13 +53,14 @@ from headimpact.solver.elements._c3d8r import corner_forces, gradient_and_modes
 from headimpact.solver.elements._geometry import (
     GAUSS,
     HOURGLASS_BASE,
+    XI,
     hourglass_vectors,
     point_gradients,
     shape_derivatives,
 )
 from headimpact.solver.elements._protocol import Reference
 
-__all__ = ["PhysicalHex", "hourglass_stiffness", "stabilisation_stiffness"]
+__all__ = ["PhysicalHex", "centre_parallelepiped", "hourglass_stiffness", "stabilisation_stiffness"]
 
 
 class PhysicalData(NamedTuple):
@@ -138,9 +142,31 @@ def hourglass_stiffness(X: np.ndarray, lam: np.ndarray, mu: np.ndarray) -> np.nd
     return np.einsum("ai,eab,bj->eij", Psi, Kc, Psi)
 
 
+def centre_parallelepiped(X: np.ndarray) -> np.ndarray:
+    r"""Corners (n, 8, 3) of each hexahedron's centre parallelepiped :math:`\bar x + J_0\,\xi_a`.
+
+    :math:`\bar x` is the mean of the corners and :math:`J_0 = \partial x/\partial\xi` the
+    Jacobian at the element centre. A parallelepiped is its own (to rounding).
+    """
+    X = np.asarray(X, dtype=float)
+    J0 = np.einsum("eai,ak->eik", X, shape_derivatives(np.zeros(3)))
+    return X.mean(axis=1)[:, None, :] + np.einsum("eik,ak->eai", J0, XI)
+
+
 def stabilisation_stiffness(X: np.ndarray, bulk: np.ndarray, mu: np.ndarray) -> np.ndarray:
-    """K_hg (n, 12, 12): bending modes h₁–h₃ with (K, μ), the h₄ block deviatoric (K = 0)."""
+    """K_hg (n, 12, 12): bending modes h₁–h₃ with (K, μ), the h₄ block deviatoric (K = 0).
+
+    Evaluated on each element's centre parallelepiped (:func:`centre_parallelepiped`), as
+    Puso (2000) expands the stabilisation about the element centre: the nine enhanced
+    modes relax the bending modes' volume change exactly only there. On the distorted
+    element itself the condensation leaves part of it, which the nearly incompressible
+    tissue's K (10⁴–10⁶ μ) then stiffens: a smoothed or layer-resolved mesh locked
+    (the smoothed torsion sphere at 10 mm read 17× its exact peak strain, 3.4× with this,
+    hex8-sri 3.3×; ``benchmarks/NOTES.md``, "hex8-as on distorted elements"). Voxels
+    are parallelepipeds and keep their K_hg.
+    """
     bulk, mu = np.asarray(bulk, float), np.asarray(mu, float)
+    X = centre_parallelepiped(X)
     full = hourglass_stiffness(X, bulk - 2.0 * mu / 3.0, mu)
     dev = hourglass_stiffness(X, -2.0 * mu / 3.0, mu)
     out = np.zeros_like(full)
