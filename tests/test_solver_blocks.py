@@ -50,10 +50,11 @@ def _run(mesh, centre, dtype, element):
     return solver, state, hist
 
 
-@pytest.mark.parametrize("element", [e for e in sorted(ELEMENTS) if e != "hex8-sri"])
+@pytest.mark.parametrize("element", sorted(ELEMENTS))
 def test_split_mesh_gives_the_per_element_answer(dtype, element, monkeypatch):
+    """hex8-sri too: its 8 points per element are cut and joined point by point."""
     if dtype == "float64" and element != "c3d8r":
-        pytest.skip("hex8-as: float32, the production precision (the suite's time)")
+        pytest.skip(f"{element}: float32, the production precision (the suite's time)")
     mesh, centre = _mixed_head()
     split, s_state, s_hist = _run(mesh, centre, dtype, element)
     n_u = split.info()["uniform_elements"]
@@ -82,12 +83,6 @@ def test_split_mesh_gives_the_per_element_answer(dtype, element, monkeypatch):
     if f64 and element == "c3d8r":
         f_s, f_w = split.internal_force(s_state), whole.internal_force(w_state)
         np.testing.assert_allclose(f_s, f_w, rtol=0, atol=1e-9 * np.abs(f_w).max())
-
-
-def test_multi_point_element_is_not_split():
-    mesh, centre = _mixed_head()
-    solver = Solver(mesh, head_variant("he"), Spin(), center=centre, element="hex8-sri")
-    assert solver.info()["uniform_elements"] == 0 and not solver.model.split
 
 
 def test_voxel_mesh_is_one_uniform_block():

@@ -13,8 +13,10 @@ is the element of such a model: it runs its base element on each block and joins
 the results along the trailing element axis, so nothing else in the step knows the
 blocks are there.
 
-Only one-point elements are split (``n_points == 1``): the point-major arrays of a
-multi-point element would need interleaving at the block boundary.
+A multi-point element (``hex8-sri``) is split too: its integration-point arrays are
+point-major over the whole element axis (point q of element e at q·n + e), so
+:class:`BlockedElement` cuts and joins them per point, each block's points
+point-major over its own elements (:func:`split_points`, :func:`join_points`).
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import jax.numpy as jnp
 from headimpact.solver import _kernel as k
 from headimpact.solver.elements import Element
 
-__all__ = ["Blocks", "BlockedElement", "gradient", "split", "join"]
+__all__ = ["Blocks", "BlockedElement", "gradient", "split", "join", "split_points", "join_points"]
 
 
 class Blocks(NamedTuple):
@@ -51,6 +53,40 @@ def join(a, b):
     return jax.tree_util.tree_map(lambda x, y: jnp.concatenate([x, y], axis=-1), a, b)
 
 
+def split_points(tree, n_uniform: int, n: int, n_points: int):
+    """:func:`split` for leaves with an element axis (``n``) or a point-major one.
+
+    A point-major leaf (trailing length ``n_points · n``) is cut at ``n_uniform`` in
+    each point's slice.
+    """
+
+    def cut(x, lo, hi):
+        if n_points > 1 and x.shape[-1] == n_points * n:
+            y = x.reshape(*x.shape[:-1], n_points, n)[..., lo:hi]
+            return y.reshape(*x.shape[:-1], n_points * (hi - lo))
+        return x[..., lo:hi]
+
+    return (
+        jax.tree_util.tree_map(lambda x: cut(x, 0, n_uniform), tree),
+        jax.tree_util.tree_map(lambda x: cut(x, n_uniform, n), tree),
+    )
+
+
+def join_points(a, b, n_uniform: int, n_rest: int, n_points: int):
+    """Inverse of :func:`split_points`: point-major leaves interleaved point by point."""
+
+    def glue(x, y):
+        points = x.shape[-1] == n_points * n_uniform and y.shape[-1] == n_points * n_rest
+        if n_points > 1 and points:
+            x = x.reshape(*x.shape[:-1], n_points, n_uniform)
+            y = y.reshape(*y.shape[:-1], n_points, n_rest)
+            z = jnp.concatenate([x, y], axis=-1)
+            return z.reshape(*z.shape[:-2], n_points * (n_uniform + n_rest))
+        return jnp.concatenate([x, y], axis=-1)
+
+    return jax.tree_util.tree_map(glue, a, b)
+
+
 def gradient(c, B):
     """:func:`~headimpact.solver._kernel.gradient` of corner values ``c`` for any B, blocks too."""
     if not isinstance(B, Blocks):
@@ -65,15 +101,17 @@ class BlockedElement:
 
     ``data`` and ``B`` of every method are :class:`Blocks`; the other array
     arguments are whole (the trailing element axis over both blocks, the first
-    ``n_uniform`` elements the uniform block's) and so are the results.
+    ``n_uniform`` elements the uniform block's; a multi-point element's point arrays
+    point-major over all ``n_elements``) and so are the results.
     """
 
     base: Element
     n_uniform: int
+    n_elements: int
 
     def __post_init__(self) -> None:
-        if self.base.n_points != 1:
-            raise ValueError(f"only one-point elements are split into blocks, not {self.base.name}")
+        if not 0 < self.n_uniform < self.n_elements:
+            raise ValueError(f"a split needs 0 < {self.n_uniform} < {self.n_elements} elements")
 
     @property
     def name(self) -> str:
@@ -88,10 +126,13 @@ class BlockedElement:
         return self.base.stabilisation
 
     def _map(self, fn, data: Blocks, B: Blocks | None, *xs):
-        head, tail = split(xs, self.n_uniform)
+        nu, n, nq = self.n_uniform, self.n_elements, self.base.n_points
+        head, tail = split_points(xs, nu, n, nq)
         if B is None:
-            return join(fn(data.uniform, *head), fn(data.rest, *tail))
-        return join(fn(data.uniform, B.uniform, *head), fn(data.rest, B.rest, *tail))
+            a, b = fn(data.uniform, *head), fn(data.rest, *tail)
+        else:
+            a, b = fn(data.uniform, B.uniform, *head), fn(data.rest, B.rest, *tail)
+        return join_points(a, b, nu, n - nu, nq)
 
     def prepare(self, ref, shear_modulus, bulk_modulus):
         """The base element's constants of each block (numpy, reference order of ``ref``)."""

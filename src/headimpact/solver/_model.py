@@ -192,14 +192,13 @@ def _blocks(element: Element, Bf: np.ndarray, gid: np.ndarray) -> tuple[np.ndarr
     """The permutation that puts the cubes first (by material within each block), and their count.
 
     Not split (the identity): every element a cube (count n_el, the voxel mesh's
-    uniform path), no cube, or a multi-point element on a mesh that is not all
-    cubes (count 0: every element per element).
+    uniform path) or none (count 0: every element per element).
     """
     n = len(gid)
     cube = _cube_mask(Bf)
     if cube.all():
         return np.arange(n), n
-    if element.n_points != 1 or not cube.any():
+    if not cube.any():
         return np.arange(n), 0
     perm = np.lexsort((gid, ~cube))  # stable: block first, then material, then mesh order
     return perm, int(cube.sum())
@@ -289,7 +288,7 @@ def build_model(
     order, gid_sorted, Xe, Bf, V = order[perm], gid_sorted[perm], Xe[perm], Bf[perm], V[perm]
     split = 0 < n_uniform < len(order)
     if split:
-        element = BlockedElement(element, n_uniform)
+        element = BlockedElement(element, n_uniform, len(order))
     conn = np.asarray(mesh.elements)[order].astype(np.int32)
     f = np.dtype(dtype)
     fields, length, m_el = _element_arrays(element, Xe, Bf, V, mats, gid_sorted, f, n_uniform)
