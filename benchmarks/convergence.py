@@ -11,7 +11,9 @@ exists is skipped, so the reference survives a session's end or a machine change
 (scratch studies go to ``--scratch``, resumable with their checkpoints).
 
 Mesh kinds: ``voxels`` (today's uniform voxel head) and ``resolved`` (the CSF layer
-resolved across its anatomical thickness, ``[head] csf_rows``).
+resolved across its anatomical thickness, ``[head] csf_rows``); ``resolved-anatomical``:
+the layer's rows thinned at tight folds at the compliance of its full thickness
+(``[head] csf_layer_thickness = "anatomical"``).
 
     uv run python benchmarks/convergence.py --mesh voxels --elements c3d8r --res 6,4,3 \\
         --beside "nothing"                       # runs what is missing, one at a time
@@ -48,7 +50,8 @@ def _parse(argv):
     p.add_argument("--scratch", default="/tmp/headimpact-convergence",
                    help="folder of the runs' studies (checkpoints, resumable)")  # fmt: skip
     p.add_argument("--mesh", default="voxels",
-                   help="voxels, resolved; +'-tc': thickness-consistent membranes, "
+                   help="voxels, resolved, resolved-anatomical; "
+                        "+'-tc': thickness-consistent membranes, "
                         "+'-smooth': faired interfaces")  # fmt: skip
     p.add_argument("--elements", default="c3d8r")
     p.add_argument("--res", default="6,4,3")
@@ -85,6 +88,8 @@ def _config(mesh: str, element: str, res: float, variant: str, axis: str, cap: b
     config["head"]["gyral_sulcal_pairs"] = 0
     if mesh.startswith("resolved"):
         config["head"]["csf_layer_rows"] = RESOLVED_ROWS
+    if "-anatomical" in mesh:  # the thinned rows at the full layer's compliance
+        config["head"]["csf_layer_thickness"] = "anatomical"
     if "-tc" in mesh:  # thickness-consistent membranes (E·t of the 1 mm mesh)
         config["head"]["membrane_stiffness"] = "thickness-consistent"
     if "-smooth" in mesh:  # the brain-CSF and CSF-dura staircases faired

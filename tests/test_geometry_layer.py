@@ -160,3 +160,32 @@ def test_builtin_head_with_a_resolved_csf_layer():
     assert np.count_nonzero(brain) == np.count_nonzero(vb)
     vol = voxel_volumes(m)
     assert np.all(vol[m.region != SKULL] > 0)
+
+
+def test_a_shortened_column_records_its_thickness_ratio():
+    """An L-shaped brain (a concave staircase corner) under a layer as thick as a voxel: the
+    quality floor shortens the columns at the corner; `anatomical` marks each extruded element
+    with its face's normal extent over t, and the report's mean thickness is below t."""
+    core = np.zeros((3, 3, 2), int)
+    core[:, 0] = core[0, :] = 1  # an L in x-y, two voxels high: a concave edge along z
+    mesh = _boxed(core)
+    plain, rep0, _ = _resolve(mesh, 0.004, 2)
+    out, rep, index = resolve_layer(mesh, mesh.region == CSF, 0.004, 2, outer=("skull",),
+                                    anatomical=True)  # fmt: skip
+    assert "layer_scale" not in plain.cell_data and not rep0.anatomical
+    s = out.cell_data["layer_scale"]
+    assert np.all(s <= 1 + 1e-9)
+    np.testing.assert_array_equal(s[: out.n_elements - rep.elements], 1.0)
+    extruded = s[out.n_elements - rep.elements :]
+    assert extruded.min() < 0.9  # the corner's columns were shortened (measured 0.8^k)
+    assert rep.mean_thickness_m < 0.004 * (1 - 1e-3) and rep.anatomical
+    assert rep.mean_thickness_m == pytest.approx(rep0.mean_thickness_m)
+    # the ratio is the first row's normal extent (on the surface face) over t / rows, and
+    # every row of a face has its face's ratio
+    E = out.elements[-rep.elements :][: rep.faces]
+    x = out.nodes[E]
+    n = np.cross(x[:, 2] - x[:, 0], x[:, 3] - x[:, 1])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    extent = np.einsum("eci,ei->e", x[:, 4:] - x[:, :4], n) / 4
+    np.testing.assert_allclose(extent / (0.004 / 2), extruded[: rep.faces], rtol=1e-9)
+    np.testing.assert_array_equal(extruded.reshape(2, -1), np.tile(extruded[: rep.faces], (2, 1)))

@@ -67,3 +67,28 @@ def test_study_on_the_head_with_a_resolved_csf_layer(tmp_path):
     assert len(bars) == 4 and all("outside the table" in b["text"] for b in bars)
     report = (tmp_path / "study" / "report.html").read_text()
     assert "Discretization error" in report and "outside the table" in report
+
+
+def test_a_thinned_layer_at_its_anatomical_thickness_is_the_full_layer():
+    """Slab, brain at 6 mm, float32, 10 ms: the CSF extruded 3 mm thick with layer_scale 0.5
+    (stiffness × 0.5, density × 2) is the 6 mm layer in one dimension — the same nodal masses
+    and row stiffnesses — so the brain's MPS95 is the 6 mm layer's (measured within 0.02 % at
+    10 ms). Unscaled, the 3 mm layer passes the plates' shear front on in half the time: its
+    MPS95 at 10 ms was 14× the 6 mm layer's, so a scale the solver ignored fails here."""
+    from dataclasses import replace
+
+    from headimpact.geometry import REGION_ID, resolve_layer
+
+    full = make_body("shear-slab", 0.006, csf_rows=4)
+    voxels = make_body("shear-slab", 0.006).mesh
+    csf = voxels.region == REGION_ID["csf"]
+    thin, rep, _ = resolve_layer(voxels, csf, 0.003, 4, outer=("skull",), anatomical=True)
+    assert rep.mean_thickness_m == pytest.approx(0.003)
+    np.testing.assert_allclose(thin.cell_data["layer_scale"], 1.0)  # nothing was shortened
+    s = np.where(thin.region == REGION_ID["csf"], 0.5, 1.0)
+    scaled = replace(thin, cell_data={**thin.cell_data, "layer_scale": s})
+    ref, same = (run_fe(replace(full, mesh=m), 0.010, sample_interval=0.001)
+                 for m in (full.mesh, scaled))  # fmt: skip
+    assert ref.mps95[-1] > 1e-4  # the front has reached the brain and strains it
+    np.testing.assert_allclose(same.mps95, ref.mps95, rtol=2e-3, atol=1e-3 * ref.mps95.max())
+    assert same.info["dt_s"] == pytest.approx(ref.info["dt_s"], rel=1e-2)  # measured 0.35 %

@@ -186,7 +186,8 @@ def _centre_of_mass(region: np.ndarray, corner_affine: np.ndarray, rho: np.ndarr
     return corner_affine[:3, :3] @ c + corner_affine[:3, 3]
 
 
-def _resolve_csf(mesh: HexMesh, pairs: GyralSulcalPairs, t: Thickness, h: float, rows: int):
+def _resolve_csf(mesh: HexMesh, pairs: GyralSulcalPairs, t: Thickness, h: float, rows: int,
+                 anatomical: bool = False):  # fmt: skip
     """The subarachnoid CSF within ``t.csf_mm`` of the dura as ``rows`` rows ``t.csf_mm`` thick.
 
     The layer is the CSF within ``t.voxels("csf_mm", h)`` node-sharing steps of the
@@ -198,7 +199,8 @@ def _resolve_csf(mesh: HexMesh, pairs: GyralSulcalPairs, t: Thickness, h: float,
     csf = mesh.region == REGION_ID["csf"]
     outer = np.isin(mesh.region, [REGION_ID["dura"], REGION_ID["skull"]])
     layer = shell_within(mesh, csf, outer, t.voxels("csf_mm", h))
-    resolved, report, new_index = resolve_layer(mesh, layer, t.csf_mm * 1e-3, rows)
+    resolved, report, new_index = resolve_layer(mesh, layer, t.csf_mm * 1e-3, rows,
+                                                anatomical=anatomical)  # fmt: skip
     pairs = replace(pairs, gyral=new_index[pairs.gyral], sulcal=new_index[pairs.sulcal])
     return resolved, pairs, report
 
@@ -218,6 +220,7 @@ def build_head(
     membrane_growth_mm: float = 10.0,
     foramen_margin_mm: float = 2.0,
     csf_rows: int = 0,
+    csf_anatomical: bool = False,
     smooth: bool = False,
 ) -> HeadModel:
     """Build the 14-region voxel hexahedral head model (SPEC §3).
@@ -250,6 +253,10 @@ def build_head(
         extruded from the brain's surface, the dura folded into the rigid skull
         (:func:`headimpact.geometry.resolve_layer`; ``parameters["csf_layer"]``
         says what it did).
+    csf_anatomical : bool
+        With ``csf_rows``: the rows of columns shortened at tight folds run at the
+        compliance of the full ``csf_mm`` (``resolve_layer``'s ``anatomical``: the
+        extruded layer's mean thickness falls to 2.06 mm at 3 mm voxels otherwise).
     smooth : bool
         Fair the brain–CSF and CSF–dura staircases (before any ``csf_rows``, whose
         layer is then extruded from the smoothed brain surface): every region keeps
@@ -292,6 +299,9 @@ def build_head(
             "csf_rows", csf_rows, f"an integer 0-{MAX_CSF_ROWS}",
             "0 keeps the CSF as voxels; 4-8 rows resolve its shear wave (benchmarks/NOTES.md)",
         )  # fmt: skip
+    if csf_anatomical and not csf_rows:
+        raise ParameterError("csf_anatomical", csf_anatomical, "False with csf_rows = 0",
+                             "it applies to a resolved layer: give csf_rows > 0")  # fmt: skip
     if int(n_pairs) != n_pairs or n_pairs < 1:
         raise ParameterError("n_pairs", n_pairs, "an integer >= 1")
     t = Thickness(csf_mm, closing_mm, dura_mm, skull_mm, membrane_growth_mm, foramen_margin_mm)
@@ -327,7 +337,7 @@ def build_head(
         mesh, smoothing = _smooth_head(mesh, h)
     layer = None
     if csf_rows:
-        mesh, pairs, layer = _resolve_csf(mesh, pairs, t, h, csf_rows)
+        mesh, pairs, layer = _resolve_csf(mesh, pairs, t, h, csf_rows, csf_anatomical)
     parameters = {
         "resolution_mm": h,
         "seed": seed,

@@ -28,7 +28,17 @@ covers:
    the region and cell data of the layer voxel each replaces.
 
 So the layer has its anatomical thickness t, whatever the voxel size, and its
-shear wave crosses ``rows`` elements. The outer regions are folded into the rigid
+shear wave crosses ``rows`` elements — except where :func:`_fit` shortened a column
+to keep its elements above the quality floor. That happens where the surface folds
+at the scale of the layer (a concave staircase corner with t ≥ h): on the built-in
+head the extruded layer's mean normal thickness is 2.87 / 2.55 / 2.06 mm at 6 / 4 / 3 mm
+for t = 3 mm, so a resolved series thins its CSF as it refines. With
+``anatomical=True`` each extruded element records its face's thickness ratio
+s = (normal extent of its columns) / t in ``cell_data["layer_scale"]``, and the
+solver gives it the stiffness s and the density 1/s of its material: a
+one-dimensional layer s·t thick made of that is the layer t thick (the same
+compliance t/μ per area, the same impedance √(ρμ) and the same wave travel time
+t/c), and its stable step is the unscaled row's. The outer regions are folded into the rigid
 boundary: the dura (E = 31.5 MPa, 63,000 × the CSF's shear modulus) on a rigid
 skull carries no strain the brain sees, and a node of I that shared a node with
 them keeps moving with the skull. The rows are thin (t / rows), so the layer's
@@ -75,6 +85,12 @@ class LayerReport:
     pinned_nodes : int
         Nodes of the kept elements that now move with the skull (they shared a node
         with an outer element).
+    mean_thickness_m : float
+        The extruded layer's area-weighted normal thickness (t where no column was
+        shortened).
+    anatomical : bool
+        The shortened columns carry their thickness ratio (``cell_data["layer_scale"]``,
+        module docstring).
     """
 
     replaced: int
@@ -87,6 +103,8 @@ class LayerReport:
     min_scaled_jacobian: float
     offset_spread: float
     pinned_nodes: int
+    mean_thickness_m: float = float("nan")
+    anatomical: bool = False
 
     def as_dict(self) -> dict:
         """Plain-Python fields (JSON)."""
@@ -161,11 +179,17 @@ def _columns(mesh: HexMesh, faces: np.ndarray, donor: np.ndarray, layer: np.ndar
     return col.reshape(faces.shape), base
 
 
-def _offsets(nodes: np.ndarray, faces: np.ndarray, col: np.ndarray, n_col: int, t: float):
-    """Least-squares offset v of every column (module docstring), and the largest misfit ÷ t."""
+def _face_normals(nodes: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normal (f, 3) of each quadrilateral (from its diagonals) and its area (f,)."""
     x = nodes[faces]  # (f, 4, 3)
     n = np.cross(x[:, 2] - x[:, 0], x[:, 3] - x[:, 1])
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    size = np.linalg.norm(n, axis=1)
+    return n / size[:, None], 0.5 * size
+
+
+def _offsets(nodes: np.ndarray, faces: np.ndarray, col: np.ndarray, n_col: int, t: float):
+    """Least-squares offset v of every column (module docstring), and the largest misfit ÷ t."""
+    n = _face_normals(nodes, faces)[0]
     A = np.zeros((n_col, 3, 3))
     b = np.zeros((n_col, 3))
     for c in range(4):
@@ -337,6 +361,7 @@ def resolve_layer(
     thickness: float,
     rows: int,
     outer: tuple[str, ...] = ("dura", "skull"),
+    anatomical: bool = False,
 ) -> tuple[HexMesh, LayerReport, np.ndarray]:
     """Replace the elements ``layer`` by ``rows`` extruded rows of ``thickness`` (module docstring).
 
@@ -352,6 +377,11 @@ def resolve_layer(
     outer : tuple of str
         Regions outside the layer; folded into the rigid skull (their elements
         become ``skull``, all their nodes move with it).
+    anatomical : bool
+        Record each extruded element's thickness ratio s (≤ 1 where its columns
+        were shortened) in ``cell_data["layer_scale"]`` (1 for every other element),
+        so that the solver runs the layer at its anatomical thickness's compliance
+        (module docstring). Default False: the layer as extruded.
 
     Returns
     -------
@@ -379,11 +409,16 @@ def resolve_layer(
     nodes = np.concatenate([mesh.nodes, new_nodes, copies])
     cell = {k: np.concatenate([np.asarray(a)[keep], np.asarray(a)[new_donor]])
             for k, a in mesh.cell_data.items()}  # fmt: skip
+    normal, area = _face_normals(mesh.nodes, faces)
+    ratio = np.einsum("fcj,fj->f", v[local], normal) / (4.0 * thickness)  # per face
+    if anatomical:
+        cell["layer_scale"] = np.concatenate([np.ones(int(keep.sum())), np.tile(ratio, rows)])
     out, skull = _assembled(mesh, nodes, elements, region, cell, n0 + (rows - 1) * len(surf))
     pinned = int(np.count_nonzero(skull[np.unique(old[inner])]))
     sj = _scaled_jacobian(nodes[new_el])
     report = LayerReport(int(layer.sum()), int(given.sum() - layer.sum()), int(is_outer.sum()),
                          len(faces), len(new_el), float(thickness), rows, float(sj.min()),
-                         misfit, pinned)  # fmt: skip
+                         misfit, pinned, float(thickness * np.sum(ratio * area) / np.sum(area)),
+                         bool(anatomical))  # fmt: skip
     index = np.where(keep, np.cumsum(keep) - 1, -1)
     return out, report, index

@@ -79,7 +79,8 @@ class ErrorBar:
 
 
 #: What a mesh name's suffixes say (``voxels-tc-smooth``: as ``convergence.py --mesh``).
-_SUFFIX_WORDS = {"tc": "thickness-consistent membranes", "smooth": "smoothed interfaces"}
+_SUFFIX_WORDS = {"tc": "thickness-consistent membranes", "smooth": "smoothed interfaces",
+                 "anatomical": "the layer's thinned rows at its anatomical thickness"}  # fmt: skip
 
 
 def _mesh_words(mesh: str, rows: int) -> str:

@@ -70,6 +70,9 @@ class Arrays(NamedTuple):
     free: Any  # (3, n_nodes) 1 where the dof is integrated, 0 where fixed/driven
     X: Any  # (3, n_nodes) reference coordinates relative to the rotation centre, m
     brain: Any  # (n_el,) bool brain-bulk elements
+    # (n_el,) stiffness factor s of each element's material (its density is ρ/s): a
+    # resolved layer's shortened rows at their anatomical thickness; None: all 1
+    scale: Any = None
 
 
 @dataclass(frozen=True)
@@ -204,19 +207,44 @@ def _blocks(element: Element, Bf: np.ndarray, gid: np.ndarray) -> tuple[np.ndarr
     return perm, int(cube.sum())
 
 
+def _layer_scale(mesh: HexMesh, order: np.ndarray) -> np.ndarray | None:
+    r"""Each sorted element's stiffness factor s (``cell_data["layer_scale"]``), None if all 1.
+
+    An element with s stands for a one-dimensional layer 1/s times as thick
+    (:func:`headimpact.geometry.resolve_layer`, ``anatomical=True``): its material's
+    stress and stored energy are multiplied by s and its density divided by s, so its
+    rows keep the compliance, impedance and wave travel time of the layer it stands for,
+    and its stable step is that of the unscaled row (c → s c over h → s h).
+    """
+    s = mesh.cell_data.get("layer_scale") if mesh.cell_data else None
+    if s is None:
+        return None
+    s = np.asarray(s, dtype=float)
+    if s.shape != (mesh.n_elements,) or not np.all(np.isfinite(s) & (s > 0)):
+        raise InputError(
+            f"cell_data['layer_scale'] must be finite and > 0 with shape ({mesh.n_elements},) "
+            "(a resolved layer's thickness ratio per element, 1 elsewhere)"
+        )
+    s = s[order]
+    return None if np.all(s == 1.0) else s
+
+
 def _element_arrays(element: Element, Xe: np.ndarray, Bf: np.ndarray, V: np.ndarray,
-                    mats: list, gid: np.ndarray, f, n_uniform: int):  # fmt: skip
+                    mats: list, gid: np.ndarray, f, n_uniform: int,
+                    scale: np.ndarray | None = None):  # fmt: skip
     """The per-element fields of :class:`Arrays` in dtype ``f``, L_e and ρ V.
 
     ``Xe`` (n_el, 8, 3) sorted corner coordinates, m, with their gradients ``Bf`` and
     volumes ``V`` (:func:`reference_geometry`); ``gid`` the material of each;
     the first ``n_uniform`` elements are cubes (:func:`_blocks`): all of them (one
-    shared B), some (``element`` is then a :class:`BlockedElement`) or none.
+    shared B), some (``element`` is then a :class:`BlockedElement`) or none;
+    ``scale`` each element's stiffness factor (:func:`_layer_scale`; None: 1).
     """
-    rho = np.array([mats[g].density for g in gid])
-    mu = np.array([mats[g].shear_modulus for g in gid])
-    bulk = np.array([mats[g].bulk_modulus for g in gid])
-    c = np.array([mats[g].wave_speed() for g in gid])
+    s = np.ones(len(gid)) if scale is None else scale
+    rho = np.array([mats[g].density for g in gid]) / s
+    mu = np.array([mats[g].shear_modulus for g in gid]) * s
+    bulk = np.array([mats[g].bulk_modulus for g in gid]) * s
+    c = np.array([mats[g].wave_speed() for g in gid]) * s
     share = [tension_share(m) for m in mats]
     data = element.prepare(Reference(Bf, V, Xe), mu, bulk)
     length = V ** (1.0 / 3.0)
@@ -291,7 +319,9 @@ def build_model(
         element = BlockedElement(element, n_uniform, len(order))
     conn = np.asarray(mesh.elements)[order].astype(np.int32)
     f = np.dtype(dtype)
-    fields, length, m_el = _element_arrays(element, Xe, Bf, V, mats, gid_sorted, f, n_uniform)
+    scale = _layer_scale(mesh, order)
+    fields, length, m_el = _element_arrays(element, Xe, Bf, V, mats, gid_sorted, f, n_uniform,
+                                           scale)  # fmt: skip
     mass, free, skull = _nodal(mesh, conn, m_el, fixed_dofs)
     arrays = Arrays(
         conn=conn.T.copy(),
@@ -301,6 +331,7 @@ def build_model(
         free=free.astype(f),
         X=(np.asarray(mesh.nodes) - center).T.astype(f),
         brain=np.isin(region[order], [REGION_ID[n] for n in BRAIN_BULK]),
+        scale=None if scale is None else scale.astype(f),
     )
     return Model(
         arrays=arrays,

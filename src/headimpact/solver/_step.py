@@ -185,6 +185,13 @@ def _group_stress(ph: Physics, F, mat_states, dt):
     return _ungroup_points(Ps, ph.groups, nq), tuple(new)
 
 
+def _point_scale(arr, n_points):
+    """Each integration point's stiffness factor (``arr.scale``, point-major), None if all 1."""
+    if arr.scale is None:
+        return None
+    return arr.scale if n_points == 1 else jnp.tile(arr.scale, n_points)
+
+
 def _point_stress(material, F, state, dt):
     return material.stress(F, state, dt)
 
@@ -216,6 +223,9 @@ def element_forces(ph: Physics, arr, cu, cv, mat_states, dt):
     Hp, H, aux = el.gradients(arr.element, arr.B, cu)
     H, _, cof, J, L = _kinematics(arr, H, cv, dt)
     P, new = _group_stress(ph, _point_F(Hp), mat_states, dt)
+    scale = _point_scale(arr, el.n_points)
+    if scale is not None:  # a layer's shortened rows at their anatomical stiffness (_model)
+        P = P * scale
     trL = L[0, 0] + L[1, 1] + L[2, 2]
     sbv = k.bulk_viscous_stress(trL, arr.rho_c_l, *ph.bulk_viscosity)
     # Materialise P once: otherwise XLA fuses the whole material evaluation into
@@ -331,6 +341,9 @@ def record(ph: Physics, arr, s, brain_idx, v_next) -> dict:
     Fp = _point_F(Hp)
     n_el, nq = ph.groups[-1].stop, el.n_points
     Vp = el.point_volumes(arr.element, arr.volume)
+    scale = _point_scale(arr, el.n_points)
+    if scale is not None:  # energies of the scaled rows: s times the material's density
+        Vp = Vp * scale
     zero = jnp.zeros((), ph.dtype)
     e_el, diss = zero, {"damage": zero, "viscous": zero, "none": zero}
     eta_min, eta_sum, n_eta = jnp.ones((), ph.dtype), zero, 0

@@ -47,6 +47,9 @@ def mesh_digest(mesh) -> str:
         h.update(str(a.shape).encode() + a.tobytes())
     size = mesh.voxel_size
     h.update(repr(None if size is None else round(float(size), 12)).encode())
+    scale = mesh.cell_data.get("layer_scale")
+    if scale is not None:  # a layer at its anatomical thickness: same topology, another model
+        h.update(b"layer_scale" + np.round(np.asarray(scale, float), 9).tobytes())
     return h.hexdigest()
 
 

@@ -101,6 +101,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
             high=32,
             doc="CSF layer resolved in N rows across its anatomical 3 mm (0: one voxel)",
         ),  # fmt: skip
+        "csf_layer_thickness": Key(
+            "str",
+            "extruded",
+            ("extruded", "anatomical"),
+            doc="resolved layer as extruded, or its rows thinned at tight folds scaled to 3 mm",
+        ),
         "membrane_stiffness": Key(
             "str",
             "as-meshed",

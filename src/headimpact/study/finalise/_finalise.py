@@ -73,6 +73,8 @@ def _error_bars(results: StudyResults) -> dict:
     if c["head"]["source"] == "phantom":
         return {}
     mesh = "resolved" if rows else "voxels"
+    if rows and c["head"].get("csf_layer_thickness", "extruded") == "anatomical":
+        mesh += "-anatomical"
     if c["head"].get("membrane_stiffness", "as-meshed") == "thickness-consistent":
         mesh += "-tc"
     if c["head"].get("smooth_interfaces", False):

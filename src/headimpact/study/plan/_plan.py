@@ -142,7 +142,12 @@ _LOADING_LATER = {
 }
 #: Keys (by section) that postdate the first checkpoints, with their defaults.
 _LATER_DEFAULTS = {
-    "head": {"csf_layer_rows": 0, "membrane_stiffness": "as-meshed", "smooth_interfaces": False},
+    "head": {
+        "csf_layer_rows": 0,
+        "csf_layer_thickness": "extruded",
+        "membrane_stiffness": "as-meshed",
+        "smooth_interfaces": False,
+    },  # fmt: skip
     "solver": {"maxima_interval_ms": 0.0},
     "loading": _LOADING_LATER,
 }
