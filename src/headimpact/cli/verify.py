@@ -43,6 +43,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="resolve the CSF layer in N rows across its thickness (0: voxels; 6-8 for 5 %%)",
     )
     parser.add_argument(
+        "--csf-anatomical",
+        action="store_true",
+        help="with --csf-rows: rows the extrusion shortened run at the full layer's compliance",
+    )
+    parser.add_argument(
         "--precision", choices=("float32", "float64"), default="float32", help="solver precision"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -80,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
     if args.smooth and args.name != "torsion-sphere":
         raise ParameterError("--smooth", True, "only with torsion-sphere (the slab is flat)")
     h = args.resolution * 1e-3
-    body = make_body(args.name, h, smooth=args.smooth, csf_rows=args.csf_rows)
+    body = make_body(args.name, h, smooth=args.smooth, csf_rows=args.csf_rows,
+                     csf_anatomical=args.csf_anatomical)  # fmt: skip
     prepare_output(args.out)
     bar, update = _progress(not args.quiet)
     if bar is not None:

@@ -77,15 +77,15 @@ def _materials(csf_bulk: float | None):
     return brain, csf
 
 
-def _resolved(mesh: HexMesh, rows: int, thickness: float) -> HexMesh:
+def _resolved(mesh: HexMesh, rows: int, thickness: float, anatomical: bool = False) -> HexMesh:
     """``mesh`` with its CSF replaced by ``rows`` extruded rows of ``thickness`` (0: as it is)."""
     if not rows:
         return mesh
     csf = mesh.region == REGION_ID["csf"]
-    return resolve_layer(mesh, csf, thickness, rows, outer=("skull",))[0]
+    return resolve_layer(mesh, csf, thickness, rows, outer=("skull",), anatomical=anatomical)[0]
 
 
-def _slab(resolution: float, smooth: bool, lb, lc, rows: int = 0):
+def _slab(resolution: float, smooth: bool, lb, lc, rows: int = 0, anatomical: bool = False):
     """Parameters, mesh, kinematics, sample and exact answer of the shear slab."""
     if smooth:
         raise ParameterError("smooth", smooth, "False for the shear slab (flat layers)")
@@ -96,7 +96,7 @@ def _slab(resolution: float, smooth: bool, lb, lc, rows: int = 0):
         "pulse_s": 0.015,
     }
     mesh = shear_slab_mesh(resolution, p["brain_half_thickness_m"], p["csf_thickness_m"])
-    mesh = _resolved(mesh, rows, p["csf_thickness_m"])
+    mesh = _resolved(mesh, rows, p["csf_thickness_m"], anatomical)
     kin = HalfSineTranslation(p["peak_velocity_m_s"], p["pulse_s"])
 
     def exact(t_end):
@@ -113,13 +113,13 @@ def _slab(resolution: float, smooth: bool, lb, lc, rows: int = 0):
     return p, mesh, kin, middle_third(mesh), exact
 
 
-def _sphere(resolution: float, smooth: bool, lb, lc, rows: int = 0):
+def _sphere(resolution: float, smooth: bool, lb, lc, rows: int = 0, anatomical: bool = False):
     """Parameters, mesh, kinematics, sample and exact answer of the torsion sphere."""
     from headimpact.loading import single_axis
 
     p = {"brain_radius_m": 0.07, "csf_thickness_m": 0.01, "peak_rad_s": 15.0, "pulse_s": 0.015}
     mesh = torsion_sphere_mesh(resolution, p["brain_radius_m"], p["csf_thickness_m"], smooth=smooth)
-    mesh = _resolved(mesh, rows, p["csf_thickness_m"])
+    mesh = _resolved(mesh, rows, p["csf_thickness_m"], anatomical)
     kin = single_axis("z", n_cycles=1, peak=p["peak_rad_s"], duration=p["pulse_s"])
 
     def exact(t_end):
@@ -143,6 +143,7 @@ def make_body(
     smooth: bool = False,
     csf_bulk: float | None = None,
     csf_rows: int = 0,
+    csf_anatomical: bool = False,
 ) -> Body:
     """Build a verification body at voxel size ``resolution`` (m).
 
@@ -162,6 +163,10 @@ def make_body(
         brain's surface (:func:`headimpact.geometry.resolve_layer`), its bulk
         modulus capped so that the rows keep the brain's step
         (:func:`headimpact.materials.cap_layer`) unless ``csf_bulk`` is given.
+    csf_anatomical : bool
+        With ``csf_rows``: the rows of columns the extrusion shortened run at the full
+        layer's compliance (``resolve_layer``'s ``anatomical``; the smoothed sphere's
+        10 mm layer is extruded 4.1 mm thin in places at 6 mm voxels).
     """
     if name not in BODIES:
         raise ParameterError(
@@ -173,8 +178,13 @@ def make_body(
     build = _slab if name == "shear-slab" else _sphere
     if int(csf_rows) != csf_rows or csf_rows < 0:
         raise ParameterError("csf_rows", csf_rows, "an integer >= 0 (0: the CSF as voxels)")
-    p, mesh, kin, sample, exact = build(resolution, smooth, lb, lc, int(csf_rows))
+    if csf_anatomical and not csf_rows:
+        raise ParameterError("csf_anatomical", csf_anatomical, "False with csf_rows = 0",
+                             "it applies to a resolved layer: give csf_rows > 0")  # fmt: skip
+    p, mesh, kin, sample, exact = build(resolution, smooth, lb, lc, int(csf_rows),
+                                        bool(csf_anatomical))  # fmt: skip
     p["csf_rows"] = int(csf_rows)
+    p["csf_anatomical"] = bool(csf_anatomical)
     if csf_rows and csf_bulk is None:  # the layer's rows keep the brain's step, as in a study
         row = p["csf_thickness_m"] / csf_rows
         materials = cap_layer(materials, "csf", row, resolution, brain.wave_speed())[0]
@@ -314,11 +324,13 @@ def verify(
     smooth: bool = False,
     csf_bulk: float | None = None,
     csf_rows: int = 0,
+    csf_anatomical: bool = False,
     dtype="float32",
     sample_interval: float = 1e-3,
     progress: Callable[[float, float], None] | None = None,
 ) -> tuple[Body, FEResult, Comparison]:
     """Build body ``name`` at ``resolution`` (m), run it, and compare with the exact answer."""
-    body = make_body(name, resolution, smooth=smooth, csf_bulk=csf_bulk, csf_rows=csf_rows)
+    body = make_body(name, resolution, smooth=smooth, csf_bulk=csf_bulk, csf_rows=csf_rows,
+                     csf_anatomical=csf_anatomical)  # fmt: skip
     fe = run_fe(body, t_end, sample_interval=sample_interval, dtype=dtype, progress=progress)
     return body, fe, compare(fe, body.exact(t_end))
