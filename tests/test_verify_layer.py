@@ -10,14 +10,21 @@ import pytest
 from headimpact.verify import make_body, run_fe, verify
 
 
-def test_resolved_layer_keeps_the_brain_at_rest_until_the_shear_front_arrives():
+@pytest.fixture(scope="module")
+def slab4():
+    """The slab with a 6 mm brain and its 6 mm CSF in 4 rows, float32, its first 10 ms."""
+    body = make_body("shear-slab", 0.006, csf_rows=4)
+    return body, run_fe(body, 0.010, sample_interval=0.001)
+
+
+def test_resolved_layer_keeps_the_brain_at_rest_until_the_shear_front_arrives(slab4):
     """Slab, brain at 6 mm, first 5 ms (float32): the CSF shear wave (0.69 m/s) needs
     8.7 ms to cross its 6 mm, so the exact brain is at rest. One voxel of CSF passes
-    the plates' motion on at once (measured MPS95 2.6e-4 at 5 ms, issue #17 §1); six
-    rows keep it below 2e-5 (measured in the issue with 8 rows: 3.6e-7)."""
-    body = make_body("shear-slab", 0.006, csf_rows=6)
-    fe = run_fe(body, 0.005, sample_interval=0.001)
-    assert 0 < fe.mps95[-1] < 2e-5
+    the plates' motion on at once (measured MPS95 2.6e-4 at 5 ms, issue #17 §1); four
+    rows keep it below 2e-5 (measured 1.0e-6; the issue's 8 rows: 3.6e-7)."""
+    _, fe = slab4
+    assert fe.time[5] == pytest.approx(0.005)
+    assert 0 < fe.mps95[5] < 2e-5
 
 
 def test_resolved_layer_is_capped_to_the_brains_step():
@@ -69,7 +76,7 @@ def test_study_on_the_head_with_a_resolved_csf_layer(tmp_path):
     assert "Discretization error" in report and "outside the table" in report
 
 
-def test_a_thinned_layer_at_its_anatomical_thickness_is_the_full_layer():
+def test_a_thinned_layer_at_its_anatomical_thickness_is_the_full_layer(slab4):
     """Slab, brain at 6 mm, float32, 10 ms: the CSF extruded 3 mm thick with layer_scale 0.5
     (stiffness × 0.5, density × 2) is the 6 mm layer in one dimension — the same nodal masses
     and row stiffnesses — so the brain's MPS95 is the 6 mm layer's (measured within 0.02 % at
@@ -79,7 +86,7 @@ def test_a_thinned_layer_at_its_anatomical_thickness_is_the_full_layer():
 
     from headimpact.geometry import REGION_ID, resolve_layer
 
-    full = make_body("shear-slab", 0.006, csf_rows=4)
+    full, ref = slab4
     voxels = make_body("shear-slab", 0.006).mesh
     csf = voxels.region == REGION_ID["csf"]
     thin, rep, _ = resolve_layer(voxels, csf, 0.003, 4, outer=("skull",), anatomical=True)
@@ -87,8 +94,7 @@ def test_a_thinned_layer_at_its_anatomical_thickness_is_the_full_layer():
     np.testing.assert_allclose(thin.cell_data["layer_scale"], 1.0)  # nothing was shortened
     s = np.where(thin.region == REGION_ID["csf"], 0.5, 1.0)
     scaled = replace(thin, cell_data={**thin.cell_data, "layer_scale": s})
-    ref, same = (run_fe(replace(full, mesh=m), 0.010, sample_interval=0.001)
-                 for m in (full.mesh, scaled))  # fmt: skip
+    same = run_fe(replace(full, mesh=scaled), 0.010, sample_interval=0.001)
     assert ref.mps95[-1] > 1e-4  # the front has reached the brain and strains it
     np.testing.assert_allclose(same.mps95, ref.mps95, rtol=2e-3, atol=1e-3 * ref.mps95.max())
     assert same.info["dt_s"] == pytest.approx(ref.info["dt_s"], rel=1e-2)  # measured 0.35 %
