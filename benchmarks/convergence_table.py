@@ -2,7 +2,9 @@
 
 Per (variant, axis, metric) the limit is a Richardson extrapolation from the
 three finest resolutions h1 > h2 > h3 of the reference mesh and element
-(``--reference``, default the resolved CSF with c3d8r, else the voxels): where
+(``--reference``; by default the first of: the CSF resolved at its anatomical
+thickness, the extruded resolved CSF, the voxels, all with c3d8r, that has two
+rows of the case): where
 f1, f2, f3 are monotone, the observed order p solves
 
     (f1 - f2) / (f2 - f3) = (h1^p - h2^p) / (h2^p - h3^p)
@@ -75,7 +77,11 @@ def limits(rows: list[dict], reference: tuple[str, str] | None = None) -> dict:
         by[(r["mesh"], r["element"], r["variant"], r["axis"])].append(r)
     out = {}
     for variant, axis in sorted({(r["variant"], r["axis"]) for r in rows}):
-        refs = [reference] if reference else [("resolved", "c3d8r"), ("voxels", "c3d8r")]
+        refs = (
+            [reference]
+            if reference
+            else [("resolved-anatomical", "c3d8r"), ("resolved", "c3d8r"), ("voxels", "c3d8r")]
+        )
         for mesh, element in refs:
             runs = by.get((mesh, element, variant, axis), [])
             if len(runs) >= 2:
@@ -141,7 +147,10 @@ def package_table(rows: list[dict], reference: tuple[str, str] | None = None) ->
     one voxel across (thicker than 3 mm at 4 and 6 mm, one element through its
     thickness, brain nodes tied to the dura) and becomes the same layer only as the
     voxels shrink well below 3 mm, while the resolved layer has it at every
-    resolution. So where a case's limit comes from the resolved CSF, every row is
+    resolution (the extruded rows a little thinner than 3 mm, 2.9/2.6/2.1 mm at
+    6/4/3 mm; the anatomical rows at 3 mm with the same compliance, so the
+    anatomical series is the reference where it has rows). So where a case's
+    limit comes from a resolved CSF, every row is
     given against it: a voxel row's deviation is then its whole discretization
     error, the one-voxel layer's included. Where only the voxels have a limit, the
     resolved rows are left out: the voxel series' "limit" at 3 mm is the plateau of

@@ -34,12 +34,14 @@ def test_a_run_in_the_table_gets_its_deviation_and_source():
     # coronal at 3 mm too): the voxel head, its brain tied to the dura through one CSF
     # voxel, reads far above it
     assert ref["limit_from"].startswith("resolved") and ref["deviation"] > 0.5
-    resolved = _row("resolved", "c3d8r", 6.0, "he", "coronal", "cmps95")
+    # the hint is the layer resolved at its anatomical thickness (the table has it for HE
+    # coronal at 6 mm)
+    resolved = _row("resolved-anatomical", "c3d8r", 6.0, "he", "coronal", "cmps95")
     assert entries["cmps95"]["resolved_deviation"] == pytest.approx(resolved["deviation"])
-    # the resolved 6 mm head is not converged either (HE coronal: -16 % against the 3 mm
-    # row), but it is far nearer the limit than the voxel head at the same resolution
+    # the resolved 6 mm head is far nearer the limit than the voxel head at the same
+    # resolution
     assert abs(resolved["deviation"]) < ref["deviation"] / 2
-    assert "with the CSF resolved (csf_layer_rows = 4)" in entries["cmps95"]["text"]
+    assert 'csf_layer_thickness = "anatomical")' in entries["cmps95"]["text"]
     text = entries["cmps95"]["text"]
     assert text.startswith("CMPS95 0.2612: at 6 mm c3d8r (voxel CSF), ")
     assert f"{100 * ref['deviation']:+.1f} % ± {100 * ref['bracket']:.1f} %" in text
@@ -117,3 +119,26 @@ def test_a_voxel_run_is_told_what_the_resolved_layer_gives_at_its_resolution(mon
     res = {e["metric"]: e for e in error_bars(_cycles(), mesh="resolved", rows=4, **kw)["entries"]}
     assert res["cmps95"]["deviation"] == 0.0 and res["cmps95"]["resolved_deviation"] is None
     assert "csf_layer_rows" not in res["cmps95"]["text"]
+
+
+def test_a_voxel_run_is_shown_the_anatomical_layer_first_where_the_table_has_it(monkeypatch):
+    """Both resolved layers measured: the hint names the anatomical one and its settings;
+    the extruded one is the fallback only."""
+    import headimpact.metrics._discretization as d
+
+    rows = [_synthetic_row("voxels", "cmps95", 0.90),
+            _synthetic_row("resolved", "cmps95", 0.10),
+            _synthetic_row("resolved-anatomical", "cmps95", -0.01)]  # fmt: skip
+    monkeypatch.setattr(d, "discretization_table", lambda: {"meta": {"source": "s"}, "row": rows})
+    kw = dict(builtin=True, element="c3d8r", resolution_mm=4.0, loading=LOADING)
+    bar = next(e for e in error_bars(_cycles(), mesh="voxels", rows=0, **kw)["entries"]
+               if e["metric"] == "cmps95")  # fmt: skip
+    assert bar["resolved_deviation"] == -0.01
+    assert bar["text"].endswith(
+        "; with the CSF resolved at its anatomical thickness (csf_layer_rows = 4, "
+        'csf_layer_thickness = "anatomical"): -1.0 % ± 5.0 %'
+    )
+    # an anatomical run reads its own row
+    own = next(e for e in error_bars(_cycles(), mesh="resolved-anatomical", rows=4, **kw)["entries"]
+               if e["metric"] == "cmps95")  # fmt: skip
+    assert own["deviation"] == -0.01 and own["resolved_deviation"] is None

@@ -211,3 +211,24 @@ def test_maxima_interval_reaches_the_solver_in_seconds():
     assert solver_options(config["solver"]).solver_kwargs()["maxima_interval"] == 0.0
     config["solver"]["maxima_interval_ms"] = 5.0
     assert solver_options(config["solver"]).solver_kwargs()["maxima_interval"] == 5e-3
+
+
+def test_the_anatomical_default_keeps_voxel_checkpoints_and_refuses_extruded_ones():
+    """csf_layer_thickness became "anatomical": a voxel-CSF study (rows 0, where the key
+    changes nothing) hashes as before, so its checkpoints resume; a resolved one written
+    with the old default (extruded) is a different mesh and is refused on that key."""
+    import copy
+
+    from headimpact.study.plan import physics_config
+
+    new = load_config("tiny")
+    assert new["head"]["csf_layer_thickness"] == "anatomical"
+    old = copy.deepcopy(new)
+    old["head"]["csf_layer_thickness"] = "extruded"  # what the old default resolved to
+    assert new["head"]["csf_layer_rows"] == 0
+    assert physics_config(new) == physics_config(old)
+    for c in (new, old):
+        c["head"]["csf_layer_rows"] = 4
+    assert physics_config(new) != physics_config(old)
+    assert physics_config(new)["head"]["csf_layer_thickness"] == "anatomical"
+    assert "csf_layer_thickness" not in physics_config(old)["head"]

@@ -60,8 +60,10 @@ class ErrorBar:
         One sentence for the report.
     resolved_deviation : float or None
         For a voxel-CSF run: the deviation of the same resolution and element with the
-        CSF layer resolved (4 rows), where the table has it (what ``[head]
-        csf_layer_rows = 4`` would give at the same brain resolution).
+        CSF layer resolved (4 rows), where the table has it: at its anatomical
+        thickness (what ``[head] csf_layer_rows = 4, csf_layer_thickness =
+        "anatomical"`` would give at the same brain resolution), else extruded
+        (``csf_layer_rows = 4`` alone).
     """
 
     variant: str
@@ -111,7 +113,25 @@ def _amount(row) -> str:
     return f"{dev:+.3f} ± {br:.3f}" if row["absolute"] else f"{100 * dev:+.1f} % ± {100 * br:.1f} %"
 
 
-def _bar(variant, case, key, value, where, found, resolved=None) -> ErrorBar:
+#: The resolved layers a voxel run is shown beside, preferred first: table kind -> settings.
+_RESOLVED_ALTERNATIVES = (
+    ("resolved-anatomical",
+     'the CSF resolved at its anatomical thickness (csf_layer_rows = 4, '
+     'csf_layer_thickness = "anatomical")'),
+    ("resolved", "the CSF resolved (csf_layer_rows = 4)"),
+)  # fmt: skip
+
+
+def _resolved_alternative(element, res, variant, axis, metric):
+    """The first resolved layer the table has for this run: (row, words) or (None, None)."""
+    for kind, words in _RESOLVED_ALTERNATIVES:
+        row = _find(kind, element, res, variant, axis, metric)
+        if row is not None:
+            return row, words
+    return None, None
+
+
+def _bar(variant, case, key, value, where, found, resolved=None, resolved_words="") -> ErrorBar:
     name = PAPER_METRICS[key][1]
     shown = f"{value:.3f}" if key == "csdm15" else f"{value:.4g}"
     if found is None:
@@ -120,7 +140,7 @@ def _bar(variant, case, key, value, where, found, resolved=None) -> ErrorBar:
     text = (f"{name} {shown}: {where}, {_amount(found)} from the limit "
             f"({found['method']}, {found['limit_from']})")  # fmt: skip
     if resolved is not None:
-        text += f"; with the CSF resolved (csf_layer_rows = 4): {_amount(resolved)}"
+        text += f"; with {resolved_words}: {_amount(resolved)}"
     return ErrorBar(variant, case, key, value, found["deviation"], found["bracket"], text,
                     None if resolved is None else resolved["deviation"])  # fmt: skip
 
@@ -164,9 +184,10 @@ def error_bars(cycles: list[dict], *, builtin: bool, mesh: str, rows: int, eleme
         for key, (metric, _) in PAPER_METRICS.items():
             found = (_find(kind, element, resolution_mm, row["variant"], case, metric)
                      if builtin and same else None)  # fmt: skip
-            resolved = None
+            resolved, words = None, ""
             if found is not None and kind == "voxels":
-                resolved = _find("resolved", element, resolution_mm, row["variant"], case, metric)
+                resolved, words = _resolved_alternative(element, resolution_mm, row["variant"],
+                                                        case, metric)  # fmt: skip
             why = where
             if not builtin:
                 why = "the table was measured on the built-in head, not this segmentation"
@@ -175,7 +196,8 @@ def error_bars(cycles: list[dict], *, builtin: bool, mesh: str, rows: int, eleme
                        "sagittal (36 rad/s) 15 ms pulses")  # fmt: skip
             elif found is None:
                 why = f"{where} was not measured"
-            entries.append(_bar(row["variant"], case, key, float(row[key]), why, found, resolved))
+            entries.append(_bar(row["variant"], case, key, float(row[key]), why, found, resolved,
+                                words))  # fmt: skip
     measured = sorted({(r["resolution_mm"], r["element"], r["mesh"])
                        for r in discretization_table()["row"]})  # fmt: skip
     listing = ", ".join(f"{h:g} mm {e} ({m})" for h, e, m in measured)

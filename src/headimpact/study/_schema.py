@@ -103,9 +103,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         ),  # fmt: skip
         "csf_layer_thickness": Key(
             "str",
-            "extruded",
+            "anatomical",
             ("extruded", "anatomical"),
-            doc="resolved layer as extruded, or its rows thinned at tight folds scaled to 3 mm",
+            doc="resolved layer (rows > 0): rows thinned at tight folds run at 3 mm's "
+            "compliance, or as extruded",
         ),
         "membrane_stiffness": Key(
             "str",

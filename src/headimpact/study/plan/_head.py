@@ -48,7 +48,7 @@ def build_head_for(head: dict, densities: dict[str, float]) -> Head:
                 f"invalid head.membrane_stiffness = {head['membrane_stiffness']!r}: the phantom "
                 "has no falx or tentorium; use it with source = 'builtin' or 'file'"
             )
-        if head["csf_layer_rows"] or head["csf_layer_thickness"] != "extruded":
+        if head["csf_layer_rows"]:
             raise ConfigError(
                 f"invalid head.csf_layer_rows = {head['csf_layer_rows']}: the phantom has no "
                 "anatomical CSF layer; use it with source = 'builtin' or 'file', or set 0"
@@ -79,7 +79,7 @@ def build_head_for(head: dict, densities: dict[str, float]) -> Head:
         seed=head["seed"],
         n_pairs=max(head["gyral_sulcal_pairs"], 1),
         csf_rows=head["csf_layer_rows"],
-        csf_anatomical=head["csf_layer_thickness"] == "anatomical",
+        csf_anatomical=bool(head["csf_layer_rows"]) and head["csf_layer_thickness"] == "anatomical",
         smooth=head["smooth_interfaces"],
     )
     p = model.pairs

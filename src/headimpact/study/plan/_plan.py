@@ -124,6 +124,8 @@ def physics_config(config: dict) -> dict:
     # checkpoints still resume.
     for section, later in _LATER_DEFAULTS.items():
         out[section] = {k: v for k, v in out[section].items() if later.get(k, _NO_DEFAULT) != v}
+    if not out["head"].get("csf_layer_rows"):  # a voxel CSF has no resolved layer to thin
+        out["head"].pop("csf_layer_thickness", None)
     return out
 
 
@@ -144,7 +146,7 @@ _LOADING_LATER = {
 _LATER_DEFAULTS = {
     "head": {
         "csf_layer_rows": 0,
-        "csf_layer_thickness": "extruded",
+        "csf_layer_thickness": "extruded",  # the default before 2026-12-24 (now anatomical)
         "membrane_stiffness": "as-meshed",
         "smooth_interfaces": False,
     },  # fmt: skip
