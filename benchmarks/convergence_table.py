@@ -136,6 +136,70 @@ def table(rows: list[dict], reference: tuple[str, str] | None = None) -> str:
     return "\n".join(lines)
 
 
+#: The default-mesh rule (issue #17 §3): relative tolerance of CMPS95 and CMPSR95, absolute
+#: of CSDM15 (peak MPS95 is not part of the rule).
+TOLERANCE = {"cmps95": 0.05, "cmpsr95": 0.05, "csdm15": 0.03}
+#: The built-in studies' default mesh (``[head]`` and ``[solver]`` defaults).
+STUDY_DEFAULT = ("voxels", "c3d8r", 4.0)
+
+
+def _deviation(r: dict, L: dict, m: str) -> tuple[float, float]:
+    """(deviation, the limit's bracket) of row r's metric m, relative but CSDM15 absolute."""
+    if m == "csdm15":
+        return r[m] - L["limit"], L["bracket"]
+    return r[m] / L["limit"] - 1.0, L["bracket"] / abs(L["limit"])
+
+
+def mesh_choice(rows: list[dict], lim: dict) -> dict:
+    """The cheapest mesh within the tolerances of the limit on every case, if any.
+
+    A (mesh, element, resolution) qualifies when, on every case with a limit, each metric
+    of :data:`TOLERANCE` is within it *with the limit's own bracket added* (|deviation| +
+    bracket ≤ tolerance): the finest row of a case whose limit is only bracketed is not
+    taken as converged. Cost is element-steps summed over the cases (machine-independent).
+    Returns ``cheapest`` (or None), ``nearest`` (the smallest worst excess) and the study
+    default's worst metric, each as a dict with ``mesh``, ``element``, ``resolution_mm``,
+    ``worst`` (metric, deviation, bracket) and ``element_steps``.
+    """
+    cases = sorted({(v, a) for (v, a, m) in lim})
+    by = defaultdict(dict)
+    for r in rows:
+        by[(r["mesh"], r["element"], r["resolution_mm"])][(r["variant"], r["axis"])] = r
+    scored = []
+    for key, got in by.items():
+        if any(c not in got for c in cases):
+            continue
+        worst, excess = None, -math.inf
+        for c in cases:
+            for m, tol in TOLERANCE.items():
+                dev, br = _deviation(got[c], lim[(*c, m)], m)
+                e = (abs(dev) + br) / tol
+                if e > excess:
+                    excess, worst = e, {"variant": c[0], "axis": c[1], "metric": m,
+                                        "deviation": dev, "bracket": br}  # fmt: skip
+        cost = sum(got[c]["elements"] * got[c]["steps"] for c in cases)
+        scored.append({"mesh": key[0], "element": key[1], "resolution_mm": key[2],
+                       "worst": worst, "excess": excess, "element_steps": cost})  # fmt: skip
+    within = sorted((x for x in scored if x["excess"] <= 1.0), key=lambda x: x["element_steps"])
+    default = [x for x in scored if (x["mesh"], x["element"], x["resolution_mm"]) == STUDY_DEFAULT]
+    return {"cheapest": within[0] if within else None,
+            "nearest": min(scored, key=lambda x: x["excess"]) if scored else None,
+            "default": default[0] if default else None}  # fmt: skip
+
+
+def _choice_toml(name: str, x: dict | None) -> list[str]:
+    if x is None:
+        return []
+    w = x["worst"]
+    return [f"[choice.{name}]",
+            f'mesh = "{x["mesh"]}"\nelement = "{x["element"]}"\n'
+            f"resolution_mm = {x['resolution_mm']:g}\nelement_steps = {x['element_steps']}\n"
+            f'worst_variant = "{w["variant"]}"\nworst_axis = "{w["axis"]}"\n'
+            f'worst_metric = "{w["metric"]}"\nworst_deviation = {w["deviation"]:.6g}\n'
+            f"worst_bracket = {w['bracket']:.6g}\nworst_absolute = "
+            f'{"true" if w["metric"] == "csdm15" else "false"}', ""]  # fmt: skip
+
+
 def package_table(rows: list[dict], reference: tuple[str, str] | None = None) -> str:
     """``metrics/data/discretization.toml``: every row's deviation from the limit (TOML text).
 
@@ -163,6 +227,7 @@ def package_table(rows: list[dict], reference: tuple[str, str] | None = None) ->
     rows = [r for r in rows
             if (L := lim.get((r["variant"], r["axis"], "cmps95"))) is None
             or L["mesh"] == r["mesh"] or L["mesh"].startswith("resolved")]  # fmt: skip
+    choice = mesh_choice(rows, lim)
     out = [
         "# Expected discretization error of the paper's metrics on the built-in head, per",
         "# (mesh, element, resolution, variant, axis): one 215 ms cycle, MMA mean peak",
@@ -176,6 +241,18 @@ def package_table(rows: list[dict], reference: tuple[str, str] | None = None) ->
         'head = "builtin"',
         "cycles = 1",
         "",
+        "# The default-mesh rule (issue #17 §3): CMPS95 and CMPSR95 within "
+        f"{100 * TOLERANCE['cmps95']:g} %, CSDM15",
+        f"# within {TOLERANCE['csdm15']:g} of the limit on every case, the limit's bracket "
+        "included; cheapest by element-steps.",
+        "[choice]",
+        f"tolerance_cmps95 = {TOLERANCE['cmps95']:g}\ntolerance_cmpsr95 = "
+        f"{TOLERANCE['cmpsr95']:g}\ntolerance_csdm15 = {TOLERANCE['csdm15']:g}",
+        f"found = {'true' if choice['cheapest'] else 'false'}",
+        "",
+        *_choice_toml("cheapest", choice["cheapest"]),
+        *_choice_toml("nearest", choice["nearest"]),
+        *_choice_toml("default", choice["default"]),
     ]
     for r in sorted(rows, key=lambda r: (r["mesh"], r["element"], r["resolution_mm"],
                                          r["variant"], r["axis"])):  # fmt: skip

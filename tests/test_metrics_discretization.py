@@ -142,3 +142,43 @@ def test_a_voxel_run_is_shown_the_anatomical_layer_first_where_the_table_has_it(
     own = next(e for e in error_bars(_cycles(), mesh="resolved-anatomical", rows=4, **kw)["entries"]
                if e["metric"] == "cmps95")  # fmt: skip
     assert own["deviation"] == -0.01 and own["resolved_deviation"] is None
+
+
+def _choice(found: bool) -> dict:
+    mesh = {"mesh": "resolved-anatomical", "element": "c3d8r", "resolution_mm": 6.0,
+            "worst_variant": "he", "worst_axis": "coronal", "worst_metric": "cmpsr95",
+            "worst_deviation": -0.084, "worst_bracket": 0.085, "worst_absolute": False}  # fmt: skip
+    default = {**mesh, "mesh": "voxels", "resolution_mm": 4.0, "worst_deviation": 2.13}
+    out = {"tolerance_cmps95": 0.05, "tolerance_cmpsr95": 0.05, "tolerance_csdm15": 0.03,
+           "found": found, "nearest": mesh, "default": default}  # fmt: skip
+    if found:
+        out["cheapest"] = mesh
+    return out
+
+
+@pytest.mark.parametrize("found", [False, True])
+def test_the_statement_says_which_mesh_is_within_the_rule_and_how_far_the_default_is(
+    monkeypatch, found
+):
+    """Issue #17 §3: the report says the cheapest mesh within 5 % of the limit on all four
+    cases, or that none is and which is nearest, and how far the studies' default is."""
+    import headimpact.metrics._discretization as d
+
+    table = {"meta": {"source": "s"}, "row": [_synthetic_row("voxels", "cmps95", 0.9)],
+             "choice": _choice(found)}  # fmt: skip
+    monkeypatch.setattr(d, "discretization_table", lambda: table)
+    kw = dict(builtin=True, element="c3d8r", resolution_mm=4.0, loading=LOADING)
+    text = error_bars(_cycles(), mesh="voxels", rows=0, **kw)["statement"]
+    six = "6 mm c3d8r (CSF resolved in 4 rows, the layer's thinned rows at its anatomical"
+    if found:
+        assert "The cheapest measured mesh with CMPS95 and CMPSR95 within 5 %" in text
+        assert f"is {six}" in text and "No measured mesh" not in text
+    else:
+        assert "No measured mesh has CMPS95 and CMPSR95 within 5 %, CSDM15 within 0.03" in text
+        assert f"the nearest is {six}" in text
+        assert "(furthest: CMPSR95 -8.4 % ± 8.5 %, he coronal)" in text
+    assert ("The built-in studies' default mesh, 4 mm c3d8r (voxel CSF), is furthest in "
+            "CMPSR95 +213.0 % ± 8.5 %, he coronal.") in text  # fmt: skip
+    # a table without the rule (older) says nothing of it
+    del table["choice"]
+    assert "measured mesh" not in error_bars(_cycles(), mesh="voxels", rows=0, **kw)["statement"]

@@ -145,6 +145,39 @@ def _bar(variant, case, key, value, where, found, resolved=None, resolved_words=
                     None if resolved is None else resolved["deviation"])  # fmt: skip
 
 
+def _mesh_name(x: dict) -> str:
+    return f"{x['resolution_mm']:g} mm {x['element']} ({_mesh_words(x['mesh'], 4)})"
+
+
+def _worst(x: dict) -> str:
+    name = next(n for k, (m, n) in PAPER_METRICS.items() if m == x["worst_metric"])
+    amount = _amount({"deviation": x["worst_deviation"], "bracket": x["worst_bracket"],
+                      "absolute": x["worst_absolute"]})  # fmt: skip
+    return f"{name} {amount}, {x['worst_variant']} {x['worst_axis']}"
+
+
+def _choice_sentence(choice: dict | None) -> str:
+    """The table's default-mesh rule (issue #17 §3) in words, or "" if the table has none."""
+    if not choice:
+        return ""
+    rule = (f"CMPS95 and CMPSR95 within {100 * choice['tolerance_cmps95']:g} %, CSDM15 within "
+            f"{choice['tolerance_csdm15']:g} of the limit on all four cases, the limit's own "
+            "uncertainty included")  # fmt: skip
+    if choice["found"]:
+        text = (f" The cheapest measured mesh with {rule} is {_mesh_name(choice['cheapest'])} "
+                f"(furthest: {_worst(choice['cheapest'])}).")  # fmt: skip
+    else:
+        text = f" No measured mesh has {rule}"
+        if "nearest" in choice:
+            text += (f"; the nearest is {_mesh_name(choice['nearest'])} (furthest: "
+                     f"{_worst(choice['nearest'])})")  # fmt: skip
+        text += "."
+    if "default" in choice:
+        text += (f" The built-in studies' default mesh, {_mesh_name(choice['default'])}, is "
+                 f"furthest in {_worst(choice['default'])}.")  # fmt: skip
+    return text
+
+
 def error_bars(cycles: list[dict], *, builtin: bool, mesh: str, rows: int, element: str,
                resolution_mm: float, loading: dict) -> dict:  # fmt: skip
     """The expected discretization error of every run's cycle-1 paper metrics.
@@ -208,6 +241,7 @@ def error_bars(cycles: list[dict], *, builtin: bool, mesh: str, rows: int, eleme
         f"wave-speed cap 'auto'; {meta['source']}). Measured for: {listing}. Later cycles "
         "and other loadings are not covered."
     )
+    statement += _choice_sentence(discretization_table().get("choice"))
     if not builtin:
         statement += " This run uses its own segmentation: the table does not apply to it."
     return {"statement": statement, "source": meta["source"],
