@@ -182,3 +182,43 @@ def test_the_statement_says_which_mesh_is_within_the_rule_and_how_far_the_defaul
     # a table without the rule (older) says nothing of it
     del table["choice"]
     assert "measured mesh" not in error_bars(_cycles(), mesh="voxels", rows=0, **kw)["statement"]
+
+
+def test_the_shipped_choice_is_the_rule_applied_to_the_shipped_rows():
+    """[choice] (issue #17 §3) against the rows it was written from: a mesh is within the rule
+    when every tolerance metric of every case has |deviation| + bracket <= tolerance; the
+    cheapest such mesh (or none) and the default's furthest metric are what the table says."""
+    from collections import defaultdict
+
+    table = discretization_table()
+    choice = table["choice"]
+    tol = {m: choice[f"tolerance_{m}"] for m in ("cmps95", "cmpsr95", "csdm15")}
+    by = defaultdict(dict)
+    for r in table["row"]:
+        if r["metric"] in tol:
+            by[(r["mesh"], r["element"], r["resolution_mm"])][
+                (r["variant"], r["axis"], r["metric"])
+            ] = r
+    cases = {(r["variant"], r["axis"]) for r in table["row"]}
+    assert len(cases) == 4
+
+    def one(r):
+        return (abs(r["deviation"]) + r["bracket"]) / tol[r["metric"]]
+
+    def excess(rows):
+        return max(one(r) for r in rows.values())
+
+    complete = {k: v for k, v in by.items() if len(v) == 4 * len(tol)}
+    within = [k for k, v in complete.items() if excess(v) <= 1.0]
+    assert choice["found"] == bool(within)
+    nearest = min(complete, key=lambda k: excess(complete[k]))
+    n = choice["nearest"]
+    assert (n["mesh"], n["element"], n["resolution_mm"]) == nearest
+    d = choice["default"]
+    rows = complete[(d["mesh"], d["element"], d["resolution_mm"])]
+    worst = max(
+        rows.values(), key=lambda r: (abs(r["deviation"]) + r["bracket"]) / tol[r["metric"]]
+    )
+    assert (d["worst_variant"], d["worst_axis"], d["worst_metric"]) == (
+        worst["variant"], worst["axis"], worst["metric"])  # fmt: skip
+    assert d["worst_deviation"] == pytest.approx(worst["deviation"], rel=1e-5)
