@@ -169,7 +169,7 @@ def test_the_statement_says_which_mesh_is_within_the_rule_and_how_far_the_defaul
     monkeypatch.setattr(d, "discretization_table", lambda: table)
     kw = dict(builtin=True, element="c3d8r", resolution_mm=4.0, loading=LOADING)
     text = error_bars(_cycles(), mesh="voxels", rows=0, **kw)["statement"]
-    six = "6 mm c3d8r (CSF resolved in 4 rows, the layer's thinned rows at its anatomical"
+    six = "6 mm c3d8r, CSF resolved in 4 rows, at its anatomical thickness (furthest"
     if found:
         assert "The cheapest measured mesh with CMPS95 and CMPSR95 within 5 %" in text
         assert f"is {six}" in text and "No measured mesh" not in text
@@ -177,7 +177,7 @@ def test_the_statement_says_which_mesh_is_within_the_rule_and_how_far_the_defaul
         assert "No measured mesh has CMPS95 and CMPSR95 within 5 %, CSDM15 within 0.03" in text
         assert f"the nearest is {six}" in text
         assert "(furthest: CMPSR95 -8.4 % ± 8.5 %, he coronal)" in text
-    assert ("The built-in studies' default mesh, 4 mm c3d8r (voxel CSF), is furthest in "
+    assert ("The built-in studies' default mesh (4 mm c3d8r, voxel CSF) is furthest in "
             "CMPSR95 +213.0 % ± 8.5 %, he coronal.") in text  # fmt: skip
     # a table without the rule (older) says nothing of it
     del table["choice"]

@@ -82,7 +82,7 @@ class ErrorBar:
 
 #: What a mesh name's suffixes say (``voxels-tc-smooth``: as ``convergence.py --mesh``).
 _SUFFIX_WORDS = {"tc": "thickness-consistent membranes", "smooth": "smoothed interfaces",
-                 "anatomical": "the layer's thinned rows at its anatomical thickness"}  # fmt: skip
+                 "anatomical": "at its anatomical thickness"}  # fmt: skip
 
 
 def _mesh_words(mesh: str, rows: int) -> str:
@@ -146,7 +146,7 @@ def _bar(variant, case, key, value, where, found, resolved=None, resolved_words=
 
 
 def _mesh_name(x: dict) -> str:
-    return f"{x['resolution_mm']:g} mm {x['element']} ({_mesh_words(x['mesh'], 4)})"
+    return f"{x['resolution_mm']:g} mm {x['element']}, {_mesh_words(x['mesh'], 4)}"
 
 
 def _worst(x: dict) -> str:
@@ -173,7 +173,7 @@ def _choice_sentence(choice: dict | None) -> str:
                      f"{_worst(choice['nearest'])})")  # fmt: skip
         text += "."
     if "default" in choice:
-        text += (f" The built-in studies' default mesh, {_mesh_name(choice['default'])}, is "
+        text += (f" The built-in studies' default mesh ({_mesh_name(choice['default'])}) is "
                  f"furthest in {_worst(choice['default'])}.")  # fmt: skip
     return text
 
