@@ -88,8 +88,9 @@ def _config(mesh: str, element: str, res: float, variant: str, axis: str, cap: b
     config["head"]["gyral_sulcal_pairs"] = 0
     if mesh.startswith("resolved"):
         config["head"]["csf_layer_rows"] = RESOLVED_ROWS
-    if "-anatomical" in mesh:  # the thinned rows at the full layer's compliance
-        config["head"]["csf_layer_thickness"] = "anatomical"
+    # the thinned rows at the full layer's compliance, or as extruded (the study default is
+    # "anatomical" since 2026-12-24: a "resolved" row must say "extruded")
+    config["head"]["csf_layer_thickness"] = "anatomical" if "-anatomical" in mesh else "extruded"
     if "-tc" in mesh:  # thickness-consistent membranes (E·t of the 1 mm mesh)
         config["head"]["membrane_stiffness"] = "thickness-consistent"
     if "-smooth" in mesh:  # the brain-CSF and CSF-dura staircases faired
@@ -187,6 +188,7 @@ def _run_one(run_study, rows: Path, scratch: Path, name: str, key: tuple, args) 
     mesh, element, res, variant, axis = key
     config = _config(mesh, element, res, variant, axis, not args.no_cap)
     load0 = os.getloadavg()[0]
+    commit = _commit()  # the code that runs, not what HEAD is when the run ends
     t0 = time.perf_counter()
     run_study(config, scratch / name, jobs=1, progress=False, resume=True)
     wall = time.perf_counter() - t0
@@ -197,7 +199,7 @@ def _run_one(run_study, rows: Path, scratch: Path, name: str, key: tuple, args) 
         "membranes": "thickness-consistent" if mesh.endswith("-tc") else "as-meshed",
         "duration_ms": 215.0, "precision": "float32",
         **study_metrics(scratch / name),
-        "wall_s": round(wall, 1), "commit": _commit(), "cpu_model": cpu_model(),
+        "wall_s": round(wall, 1), "commit": commit, "cpu_model": cpu_model(),
         "beside": args.beside, "load_average": [round(load0, 2), round(os.getloadavg()[0], 2)],
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "command": f"benchmarks/convergence.py --mesh {mesh} --elements {element} "
