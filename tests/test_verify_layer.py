@@ -63,6 +63,7 @@ def test_study_on_the_head_with_a_resolved_csf_layer(tmp_path):
     summary = json.loads((tmp_path / "study" / "summary.json").read_text())
     layer = summary["provenance"]["csf_layer"]
     assert layer["rows"] == 3 and layer["thickness_m"] == 0.003
+    assert layer["anatomical"] is True  # the default csf_layer_thickness since 2026-12-24
     capped = layer["materials"]["he"]
     np.testing.assert_allclose(capped["wave_speed"], capped["reference_speed_m_s"] * 0.1, rtol=1e-6)
     assert capped["bulk_modulus"] < capped["original_bulk_modulus"]
