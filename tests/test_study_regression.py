@@ -8,11 +8,17 @@ pass of the step loop moved the recorded kinetic energy (and, in float32, MPS95 
 MPSR95) by their last digit, and the Prony branches' dissipation written as one
 contraction moved viscous_dissipated; every cycle metric and every other entry kept
 its last digit. Re-written at 56ab879: the runs' hourglass ratios now divide by the
-materials' stored + dissipated energy (nothing else moved). On the CPU model that
-wrote it the numbers must agree to the last digit; another CPU contracts other
-multiply-adds (FMA), so there they must agree to a relative 1e-9 (float64) or 2e-3
-(float32; two cycles of ringing grow the rounding), with a threshold fraction (CSDM,
-CSRDM) allowed to move by one element.
+materials' stored + dissipated energy (nothing else moved). Re-written on 2026-12-24
+(session 10) on an "AMD EPYC" with AVX-512: the phantom's stand-in gyral-sulcal pairs
+now sort the sphere's tied radii stably (numpy's AVX-512 sort had ordered the ties
+differently, so the pairs differed between CPUs); there the code of the reference
+(faad904) and of this rewrite gave identical numbers to the last digit, and against the
+old reference every other entry was within 1e-9 (float64) and 2.4e-3 (float32).
+On the CPU that wrote it (model name and vector ISA, ``cpu_model``) the numbers must
+agree to the last digit; another CPU contracts other multiply-adds (FMA), so there they
+must agree to a relative 1e-9 (float64) or 3e-3 (float32; two cycles of ringing grow
+the rounding: 2.4e-3 measured in an MPSR95 history between two EPYC generations), with
+a threshold fraction (CSDM, CSRDM) allowed to move by one element.
 """
 
 import json
@@ -22,7 +28,7 @@ from tiny_regression import REFERENCE, cpu_model, differences, results_only, stu
 
 _REF = json.loads(REFERENCE.read_text())
 #: relative tolerance on a CPU other than the reference's, per precision
-_OTHER_CPU_RTOL = {"float32": 2e-3, "float64": 1e-9}
+_OTHER_CPU_RTOL = {"float32": 3e-3, "float64": 1e-9}
 
 
 def _threshold_fraction(path: str) -> bool:

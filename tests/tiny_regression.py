@@ -9,6 +9,7 @@ only from a commit whose numbers are the ones to keep.
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
 import platform
@@ -25,15 +26,28 @@ _RUN_TIMING = {"build_s", "solve_s", "threads", "attempts"}
 
 
 def cpu_model() -> str:
-    """``lscpu``'s model name (the CPU decides FMA contraction, hence the last digits)."""
+    """``lscpu``'s model name and its vector ISA (the CPU decides FMA contraction and which
+    SIMD kernels run, hence the last digits).
+
+    The model name alone is not enough: two "AMD EPYC" machines, one with AVX-512, gave
+    float32 histories 2.4e-3 apart with the same code. So the name carries a short hash of
+    the CPU's ``avx*``, ``fma*`` and ``amx*`` flags.
+    """
+    name = platform.processor() or "unknown"
     try:
         out = subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout
         for line in out.splitlines():
             if line.startswith("Model name:"):
-                return line.split(":", 1)[1].strip()
+                name = line.split(":", 1)[1].strip()
     except OSError:
         pass
-    return platform.processor() or "unknown"
+    try:
+        flags = next(ln for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                     if ln.startswith("flags")).split(":", 1)[1].split()  # fmt: skip
+    except (OSError, StopIteration):
+        return name
+    isa = sorted(f for f in flags if f.startswith(("avx", "fma", "amx")))
+    return f"{name} (ISA {hashlib.sha1(' '.join(isa).encode()).hexdigest()[:8]})"
 
 
 def _flatten(value, path: str, out: dict) -> None:

@@ -108,7 +108,10 @@ def _phantom_pairs(mesh, n: int, seed: int) -> np.ndarray:
         return np.zeros((0, 2), np.int64)
     c = mesh.nodes[mesh.elements[brain]].mean(axis=1)
     r = np.linalg.norm(c, axis=1)
-    outer, inner = brain[np.argsort(-r)], brain[np.argsort(r)]
+    # stable: the sphere's voxels tie in r, and numpy's default (SIMD on AVX-512) sort
+    # orders ties differently on different CPUs
+    outer = brain[np.argsort(-r, kind="stable")]
+    inner = brain[np.argsort(r, kind="stable")]
     rng = np.random.default_rng(seed)
     k = min(n, len(brain) // 2)
     pick = np.sort(rng.choice(len(brain) // 2, size=k, replace=False))
