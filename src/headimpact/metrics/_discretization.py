@@ -150,7 +150,7 @@ def _mesh_name(x: dict) -> str:
 
 
 def _worst(x: dict) -> str:
-    name = next(n for k, (m, n) in PAPER_METRICS.items() if m == x["worst_metric"])
+    name = next(n for m, n in PAPER_METRICS.values() if m == x["worst_metric"])
     amount = _amount({"deviation": x["worst_deviation"], "bracket": x["worst_bracket"],
                       "absolute": x["worst_absolute"]})  # fmt: skip
     return f"{name} {amount}, {x['worst_variant']} {x['worst_axis']}"
@@ -160,9 +160,12 @@ def _choice_sentence(choice: dict | None) -> str:
     """The table's default-mesh rule (issue #17 §3) in words, or "" if the table has none."""
     if not choice:
         return ""
-    rule = (f"CMPS95 and CMPSR95 within {100 * choice['tolerance_cmps95']:g} %, CSDM15 within "
-            f"{choice['tolerance_csdm15']:g} of the limit on all four cases, the limit's own "
-            "uncertainty included")  # fmt: skip
+    rel = {choice["tolerance_cmps95"], choice["tolerance_cmpsr95"]}
+    within = (f"CMPS95 and CMPSR95 within {100 * rel.pop():g} %" if len(rel) == 1 else
+              f"CMPS95 within {100 * choice['tolerance_cmps95']:g} %, CMPSR95 within "
+              f"{100 * choice['tolerance_cmpsr95']:g} %")  # fmt: skip
+    rule = (f"{within}, CSDM15 within {choice['tolerance_csdm15']:g} of the limit on all four "
+            "cases, the limit's own uncertainty included")  # fmt: skip
     if choice["found"]:
         text = (f" The cheapest measured mesh with {rule} is {_mesh_name(choice['cheapest'])} "
                 f"(furthest: {_worst(choice['cheapest'])}).")  # fmt: skip
