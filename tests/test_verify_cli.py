@@ -34,6 +34,7 @@ def test_verify_shear_slab_writes_json_and_png(tmp_path, capsys):
     rms = np.sqrt(np.mean((fe - ex) ** 2)) / ex.max()
     assert s["rms_difference_over_exact_peak"] == pytest.approx(rms, rel=1e-12)
     assert record["resolution_mm"] == 15 and record["elements"] == 29 * 8 * 3
+    assert record["element"] == "c3d8r"
     assert record["dt_s"] > 0 and record["wall_time_s"] > 0 and record["headimpact_version"]
     assert "shear-slab at 15 mm" in capsys.readouterr().out
 
@@ -45,6 +46,7 @@ def test_verify_shear_slab_writes_json_and_png(tmp_path, capsys):
         (["torsion-sphere", "--resolution", "14"], "resolution"),
         (["shear-slab", "--smooth"], "--smooth"),
         (["shear-slab", "--sample", "10"], "--sample"),
+        (["shear-slab", "--element", "c3d8"], "hex8-sri"),
     ],
 )
 def test_verify_refuses_bad_input(tmp_path, capsys, args, message):
@@ -52,6 +54,15 @@ def test_verify_refuses_bad_input(tmp_path, capsys, args, message):
     err = capsys.readouterr().err
     assert "error" in err and message in err
     assert not list(tmp_path.iterdir())
+
+
+def test_verify_runs_the_element_it_is_given(tmp_path, capsys):
+    out = tmp_path / "sri"
+    args = ["verify", "shear-slab", "--resolution", "15", "--t-end", "4", "--sample", "2"]
+    assert main([*args, "--element", "hex8-sri", "--out", str(out), "--quiet"]) == 0
+    record = json.loads((out / "shear_slab.json").read_text())
+    assert record["element"] == "hex8-sri" and "hex8-sri elements" in capsys.readouterr().out
+    assert record["mps95_fe"][-1] > 0  # it ran and strained the brain
 
 
 def test_verify_refuses_an_unwritable_out(tmp_path, capsys):

@@ -48,6 +48,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --csf-rows: rows the extrusion shortened run at the full layer's compliance",
     )
     parser.add_argument(
+        "--element", default="c3d8r", metavar="NAME",
+        help="element formulation: c3d8r, hex8-as or hex8-sri (c3d8r)",
+    )  # fmt: skip
+    parser.add_argument(
         "--precision", choices=("float32", "float64"), default="float32", help="solver precision"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -84,6 +88,10 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError("--sample", args.sample, "0 < interval <= 5 ms")
     if args.smooth and args.name != "torsion-sphere":
         raise ParameterError("--smooth", True, "only with torsion-sphere (the slab is flat)")
+    from headimpact.solver import ELEMENTS
+
+    if args.element not in ELEMENTS:  # before the body is built
+        raise ParameterError("--element", args.element, "one of " + ", ".join(ELEMENTS))
     h = args.resolution * 1e-3
     body = make_body(args.name, h, smooth=args.smooth, csf_rows=args.csf_rows,
                      csf_anatomical=args.csf_anatomical)  # fmt: skip
@@ -98,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
             sample_interval=args.sample * 1e-3,
             dtype=args.precision,
             progress=update,
+            element=args.element,
         )
     finally:
         if bar is not None:
@@ -106,7 +115,8 @@ def run(args: argparse.Namespace) -> int:
     path = write_verification(args.out, body, fe, comparison, h, smooth=args.smooth)
     s = comparison.summary
     print(
-        f"{args.name} at {args.resolution:g} mm ({fe.info['elements']} elements, "
+        f"{args.name} at {args.resolution:g} mm ({fe.info['elements']} {fe.info['element']} "
+        f"elements, "
         f"dt {fe.info['dt_s'] * 1e6:.2f} µs, {fe.info['wall_time_s']:.0f} s): "
         f"peak MPS95 FE {s['peak_mps95_fe']:.4g} at {s['time_of_peak_fe_s'] * 1e3:.0f} ms, "
         f"exact {s['peak_mps95_exact']:.4g} at {s['time_of_peak_exact_s'] * 1e3:.0f} ms; "

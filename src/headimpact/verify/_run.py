@@ -232,6 +232,7 @@ def run_fe(
     dtype="float32",
     progress: Callable[[float, float], None] | None = None,
     solver=None,
+    element: str = "c3d8r",
 ) -> FEResult:
     """Run ``body`` through :class:`headimpact.solver.Solver` and sample MPS95 every interval.
 
@@ -248,6 +249,9 @@ def run_fe(
         ``progress(t, t_end)`` after each sample.
     solver : Solver, optional
         A solver of ``body`` with ``output_interval = sample_interval`` (built if None).
+    element : str
+        Element formulation of the solver built here (``headimpact.solver.ELEMENTS``;
+        ignored with ``solver``).
 
     Returns
     -------
@@ -264,8 +268,9 @@ def run_fe(
     start = time.perf_counter()
     if solver is None:
         solver = Solver(
-            body.mesh, body.materials, body.kinematics, dtype=dtype, output_interval=sample_interval
-        )
+            body.mesh, body.materials, body.kinematics, dtype=dtype,
+            output_interval=sample_interval, element=element,
+        )  # fmt: skip
     n = int(np.floor(t_end / sample_interval + 1e-9))
     times = np.arange(n + 1) * sample_interval
     state, mps95 = _sample_mps95(solver, body, times, progress)
@@ -274,6 +279,7 @@ def run_fe(
         "deformable_elements": int(solver.n_elements),
         "sampled_elements": int(body.sample.sum()),
         "nodes": int(body.mesh.n_nodes),
+        "element": solver.element.name,
         "dt_s": float(solver.dt),
         "steps": int(state.step),
         "precision": np.dtype(dtype).name,
@@ -328,9 +334,11 @@ def verify(
     dtype="float32",
     sample_interval: float = 1e-3,
     progress: Callable[[float, float], None] | None = None,
+    element: str = "c3d8r",
 ) -> tuple[Body, FEResult, Comparison]:
     """Build body ``name`` at ``resolution`` (m), run it, and compare with the exact answer."""
     body = make_body(name, resolution, smooth=smooth, csf_bulk=csf_bulk, csf_rows=csf_rows,
                      csf_anatomical=csf_anatomical)  # fmt: skip
-    fe = run_fe(body, t_end, sample_interval=sample_interval, dtype=dtype, progress=progress)
+    fe = run_fe(body, t_end, sample_interval=sample_interval, dtype=dtype, progress=progress,
+                element=element)  # fmt: skip
     return body, fe, compare(fe, body.exact(t_end))
