@@ -56,13 +56,21 @@ def test_verify_refuses_bad_input(tmp_path, capsys, args, message):
     assert not list(tmp_path.iterdir())
 
 
-def test_verify_runs_the_element_it_is_given(tmp_path, capsys):
-    out = tmp_path / "sri"
-    args = ["verify", "shear-slab", "--resolution", "15", "--t-end", "4", "--sample", "2"]
-    assert main([*args, "--element", "hex8-sri", "--out", str(out), "--quiet"]) == 0
-    record = json.loads((out / "shear_slab.json").read_text())
-    assert record["element"] == "hex8-sri" and "hex8-sri elements" in capsys.readouterr().out
-    assert record["mps95_fe"][-1] > 0  # it ran and strained the brain
+def test_verify_hands_its_element_to_the_solver(tmp_path, monkeypatch):
+    # the wiring only, caught where the solver is built (the elements themselves are
+    # tested in test_solver*.py; an 8-point run here would cost a compile of its own)
+    import headimpact.solver
+
+    class Built(Exception):
+        pass
+
+    def solver(*args, **kwargs):
+        raise Built(kwargs["element"])
+
+    monkeypatch.setattr(headimpact.solver, "Solver", solver)
+    args = ["verify", "shear-slab", "--resolution", "15", "--t-end", "2", "--sample", "2"]
+    with pytest.raises(Built, match="^hex8-sri$"):
+        main([*args, "--element", "hex8-sri", "--out", str(tmp_path / "sri"), "--quiet"])
 
 
 def test_verify_refuses_an_unwritable_out(tmp_path, capsys):
