@@ -88,10 +88,9 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError("--sample", args.sample, "0 < interval <= 5 ms")
     if args.smooth and args.name != "torsion-sphere":
         raise ParameterError("--smooth", True, "only with torsion-sphere (the slab is flat)")
-    from headimpact.solver import ELEMENTS
+    from headimpact.solver.elements import make_element
 
-    if args.element not in ELEMENTS:  # before the body is built
-        raise ParameterError("--element", args.element, "one of " + ", ".join(ELEMENTS))
+    make_element(args.element)  # a wrong name is refused before the body is built
     h = args.resolution * 1e-3
     body = make_body(args.name, h, smooth=args.smooth, csf_rows=args.csf_rows,
                      csf_anatomical=args.csf_anatomical)  # fmt: skip
@@ -115,8 +114,8 @@ def run(args: argparse.Namespace) -> int:
     path = write_verification(args.out, body, fe, comparison, h, smooth=args.smooth)
     s = comparison.summary
     print(
-        f"{args.name} at {args.resolution:g} mm ({fe.info['elements']} {fe.info['element']} "
-        f"elements, "
+        f"{args.name} at {args.resolution:g} mm "
+        f"({fe.info['elements']} {fe.info['element']} elements, "
         f"dt {fe.info['dt_s'] * 1e6:.2f} µs, {fe.info['wall_time_s']:.0f} s): "
         f"peak MPS95 FE {s['peak_mps95_fe']:.4g} at {s['time_of_peak_fe_s'] * 1e3:.0f} ms, "
         f"exact {s['peak_mps95_exact']:.4g} at {s['time_of_peak_exact_s'] * 1e3:.0f} ms; "
