@@ -426,3 +426,49 @@ def test_recover_fades_the_mullins_memory_and_complete_gives_the_intact_brain():
     fresh = solver.cycle_fields(solver.init())
     for key in ("eta", "wdev_max"):
         np.testing.assert_array_equal(solver.cycle_fields(intact)[key], fresh[key])
+
+
+
+def _phantom_fields(dtype):
+    """Element maxima (CMPS, CMPSR) of the brain after a 4 ms spin-up of the phantom."""
+    mesh = sphere_phantom(0.01, 0.03)
+    solver = Solver(mesh, head_variant("he"), Spin(30.0, 0.004, (1, 0, 0)), dtype=dtype)
+    state, _ = solver.advance(solver.init(), 0.004)
+    fields = solver.cycle_fields(state)
+    brain = np.isfinite(fields["cmps"])  # NaN: the rigid skull
+    return np.stack([fields["cmps"][brain], fields["cmpsr"][brain]]).astype(float)
+
+
+@pytest.mark.float64
+def test_backend_optimization_level_changes_only_rounding(tmp_path):
+    """The suite compiles at LLVM -O0 (tests/conftest.py), users' runs at -O3: same numbers.
+
+    The same float32 phantom run (4 ms) at the suite's -O0 here and at -O3 in a
+    subprocess: each is as far from the float64 run as the other (measured: CMPS
+    1.0e-5 / 1.1e-5 of its largest value at -O0 / -O3, CMPSR 1.3e-3 / 1.6e-3, the
+    two levels 0.6e-5 and 0.9e-3 apart), so the level changes rounding, not arithmetic.
+    """
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    ref = _phantom_fields("float64")
+    assert ref[0].max() > 1e-3 and ref.shape[1] > 100  # the brain strained
+    import jax
+
+    jax.config.update("jax_enable_x64", False)
+    o0 = _phantom_fields("float32")
+    flags = os.environ.get("XLA_FLAGS", "").replace("--xla_backend_optimization_level=0", "")
+    path = tmp_path / "o3.npy"
+    code = ("import sys; import numpy as np; sys.path.insert(0, sys.argv[1]); "
+            "from test_solver import _phantom_fields; np.save(sys.argv[2], _phantom_fields('float32'))")  # fmt: skip
+    env = {**os.environ, "XLA_FLAGS": f"{flags} --xla_backend_optimization_level=3"}
+    subprocess.run([sys.executable, "-c", code, str(Path(__file__).parent), str(path)], env=env,
+                   check=True)  # fmt: skip
+    o3 = np.load(path)
+    for k in (0, 1):
+        scale = np.abs(ref[k]).max()
+        err0, err3 = np.abs(o0[k] - ref[k]).max(), np.abs(o3[k] - ref[k]).max()
+        assert 0 < err3 < 1e-2 * scale  # float32 rounding, seen by the float64 run
+        assert err0 <= 1.5 * err3
