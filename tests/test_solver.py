@@ -428,6 +428,7 @@ def test_recover_fades_the_mullins_memory_and_complete_gives_the_intact_brain():
         np.testing.assert_array_equal(solver.cycle_fields(intact)[key], fresh[key])
 
 
+
 def _phantom_fields(dtype):
     """Element maxima (CMPS, CMPSR) of the brain after a 4 ms spin-up of the phantom."""
     mesh = sphere_phantom(0.01, 0.03)
@@ -460,10 +461,8 @@ def test_backend_optimization_level_changes_only_rounding(tmp_path):
     o0 = _phantom_fields("float32")
     flags = os.environ.get("XLA_FLAGS", "").replace("--xla_backend_optimization_level=0", "")
     path = tmp_path / "o3.npy"
-    code = (
-        "import sys; import numpy as np; sys.path.insert(0, sys.argv[1]); from test_solver "
-        "import _phantom_fields; np.save(sys.argv[2], _phantom_fields('float32'))"
-    )
+    code = ("import sys; import numpy as np; sys.path.insert(0, sys.argv[1]); "
+            "from test_solver import _phantom_fields; np.save(sys.argv[2], _phantom_fields('float32'))")  # fmt: skip
     env = {**os.environ, "XLA_FLAGS": f"{flags} --xla_backend_optimization_level=3"}
     subprocess.run([sys.executable, "-c", code, str(Path(__file__).parent), str(path)], env=env,
                    check=True)  # fmt: skip
