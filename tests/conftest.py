@@ -16,17 +16,6 @@ import tempfile
 # the cache). A test module must not point JAX at a cache of its own.
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="headimpact-jax-"))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
-# The suite's programs are compiled with LLVM's backend at -O0 instead of -O3 (every
-# process: the workers and subprocesses inherit XLA_FLAGS). The tests' meshes are small,
-# so compiling is most of a solver test's time and running it is little; -O0 compiles
-# tests/test_solver_blocks.py in 75 s against 95 s. The generated code computes the same
-# IEEE operations (no fast-math at either level); only the contraction of multiply-adds
-# into FMAs differs, a rounding-level change (the tiny study's metrics in float64 agree
-# to 1e-15 relative). test_solver.py::test_backend_optimization_level_changes_only_rounding
-# compares a run at the production -O3 with one at the suite's level.
-_LEVEL = "--xla_backend_optimization_level"
-if _LEVEL not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {_LEVEL}=0".strip()
 # Each xdist worker has about one core of its own, so it runs XLA single-threaded as a
 # study's --jobs worker does, and with the same XLA_FLAGS (the cache key includes them):
 # the worker processes of the --jobs and Dask tests then load what the test process
