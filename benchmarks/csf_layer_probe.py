@@ -4,7 +4,7 @@ Runs a verification body (the smoothed torsion sphere or the shear slab, the CSF
 4 rows) with the CSF's volumetric stress K (J_e − 1) cof F_e of every element replaced by
 p̂_e cof F_e from another formulation, and prints MPS95 of the brain against the exact answer
 (``benchmarks/NOTES.md``, "The twisted CSF layer locks twice"). A probe, not the product:
-it replaces the solver's private ``element_forces``, ``internal_force`` and ``record`` in this
+it replaces the solver's private ``_group_stress``, ``internal_force`` and ``record`` in this
 process, so it follows the solver's internals and may need updating when they change.
 
 Formulations (``--mode``):
@@ -157,30 +157,19 @@ class Probe:
         return 0.5 * g["K"] * jnp.sum(g["w"] * (Jp - 1.0) ** 2), Jp
 
     # -- the replaced solver functions -----------------------------------------------
-    def element_forces(self, ph, arr, cu, cv, mat_states, dt):
-        el = ph.element
-        Hp, H, aux = el.gradients(arr.element, arr.B, cu)
-        H, _, cof, J, L = S._kinematics(arr, H, cv, dt)
-        P, new = S._group_stress(ph, S._point_F(Hp), mat_states, dt)
+    def group_stress(self, ph, F, mat_states, dt):
+        """The materials' stresses with the CSF's volumetric term replaced (c3d8r: F is F̄)."""
+        P, new = _GROUP_STRESS(ph, F, mat_states, dt)
+        cof, J = k.cofactor(F)
         K, m = _csf(ph, J.shape[0], J.dtype)
-        p_hat = 0.0 if self.mode == "gap" else self.pressure(ph, arr, J)
-        P = P + ((p_hat - K * (J - 1.0)) * m)[None, None, :] * cof
-        scale = S._point_scale(arr, el.n_points)
-        if scale is not None:
-            P = P * scale
-        trL = L[0, 0] + L[1, 1] + L[2, 2]
-        sbv = k.bulk_viscous_stress(trL, arr.rho_c_l, *ph.bulk_viscosity)
-        P, P_mean = jax.lax.optimization_barrier((P, sbv * cof))
-        fc = el.forces(arr.element, arr.B, arr.volume, cu, P, P_mean, aux)
-        return fc, new, H, L, arr.volume * sbv * J * trL
+        p_hat = 0.0 if self.mode == "gap" else self.pressure(ph, self.solver.arrays, J)
+        return P + ((p_hat - K * (J - 1.0)) * m)[None, None, :] * cof, new
 
     def internal_force(self, ph, arr, u, v, mat_states, dt):
-        cu, cv = k.corners(u, arr.conn), k.corners(v, arr.conn)
-        fc, new, H, L, p_bv = self.element_forces(ph, arr, cu, cv, mat_states, dt)
-        f = k.assemble(fc, arr.incidence)
+        f, new, H, L, p_bv = _INTERNAL_FORCE(ph, arr, u, v, mat_states, dt)
         if self.mode == "gap":
             f = f + jax.grad(lambda uu: self.gap_energy(uu)[0])(u)
-        return f, new, H, L, jnp.sum(p_bv)
+        return f, new, H, L, p_bv
 
     def record(self, ph, arr, st, brain_idx, v_next):
         rec = _RECORD(ph, arr, st, brain_idx, v_next)
@@ -191,12 +180,14 @@ class Probe:
         return rec
 
     def install(self):
-        S.element_forces = self.element_forces
+        if self.solver.element.n_points != 1:
+            raise SystemExit("the probe replaces the one-point element's volumetric term: c3d8r")
+        S._group_stress = self.group_stress
         S.internal_force = self.internal_force
         S.record = _solver_module.record = self.record
 
 
-_RECORD = S.record
+_RECORD, _GROUP_STRESS, _INTERNAL_FORCE = S.record, S._group_stress, S.internal_force
 
 
 def _area(q, xp):
