@@ -267,7 +267,7 @@ def main() -> None:
     for t, m, e in zip(fe.time, fe.mps95, exact, strict=True):
         print(f"  {1e3 * t:5.1f} ms  MPS95 {m:.5f}  exact {e:.5f}")
     i, j = int(np.argmax(fe.mps95)), int(np.argmax(exact))
-    if exact[j] > 0:
+    if exact[j] > 1e-6:  # the exact brain is at rest for the first ≈ 17 ms
         rms = np.sqrt(np.mean((fe.mps95 - exact) ** 2)) / exact[j]
         when = f"{1e3 * fe.time[i]:.0f} ms against {1e3 * fe.time[j]:.0f} ms"
         print(f"peak {fe.mps95[i] / exact[j]:.3f} × exact ({when}), RMS {100 * rms:.1f} % of it")
