@@ -12,7 +12,7 @@ Formulations (``--mode``):
 - ``element``: as shipped.
 - ``anp``: averaged nodal pressure (Bonet & Burton 1998, Commun Numer Meth Eng 14:437):
   nodal J − 1 from the adjacent CSF elements' weighted volumes, p̂_e the mean of its
-  corners' K (J_n − 1), the gradient of ½ Σ_n W_n K (J_n − 1)².
+  corners' K (J_n − 1), the gradient of ½ K Σ_n (W_n / 8) (J_n − 1)².
 - ``patch``: one volumetric strain j_P = Σ w_e (J_e − 1) / Σ w_e per cube of side
   ``--patch-mm`` (w_e: the element's volume times its layer stiffness factor), and
   p̂_e = K j_P + K_loc (J_e − 1 − j_P), the gradient of
@@ -107,36 +107,34 @@ class Probe:
         j = jnp.zeros(self.n, d.dtype).at[self.ids].add(w[None] * self.phi * d[None])
         return j / jnp.where(W > 0, W, 1.0), W
 
+    def _nodal(self, arr, w, d):
+        """ANP: each node's weight W_n = Σ_e∋n w_e and its J_n − 1, from the adjacent elements."""
+        conn, n_nodes = arr.conn, arr.mass.shape[0]
+        Wn = jnp.zeros(n_nodes, d.dtype).at[conn].add(jnp.broadcast_to(w, conn.shape))
+        Dn = jnp.zeros(n_nodes, d.dtype).at[conn].add(jnp.broadcast_to(w * d, conn.shape))
+        return Wn, Dn / jnp.where(Wn > 0, Wn, 1.0)
+
     def pressure(self, ph, arr, J):
         """p̂_e of every element (only the CSF's are used)."""
         K, m = _csf(ph, J.shape[0], J.dtype)
         w, d = m * arr.volume * self.scale, J - 1.0
         if self.mode == "anp":
-            conn, n_nodes = arr.conn, arr.mass.shape[0]
-            Wn = jnp.zeros(n_nodes, J.dtype).at[conn].add(jnp.broadcast_to(w, conn.shape))
-            Dn = jnp.zeros(n_nodes, J.dtype).at[conn].add(jnp.broadcast_to(w * d, conn.shape))
-            Kn = jnp.zeros(n_nodes, J.dtype).at[conn].add(jnp.broadcast_to(w * K, conn.shape))
-            Wn = jnp.where(Wn > 0, Wn, 1.0)
-            return jnp.mean((Kn / Wn * Dn / Wn)[conn], axis=0)
+            return jnp.max(K) * jnp.mean(self._nodal(arr, w, d)[1][arr.conn], axis=0)
         j, _ = self._coarse(w, d)
         if self.mode == "patch":
             return K * j[self.ids[0]] + self.K_loc * m * (d - j[self.ids[0]])
         return K * jnp.sum(self.phi * j[self.ids], axis=0) + self.K_loc * m * d
 
-    def energy(self, ph, arr, u):
+    def energy(self, ph, arr, J, u):
         """Stored volumetric energy of the CSF (J) under this formulation."""
-        J = _J(ph, arr, u)
-        K, m = _csf(ph, J.shape[0], J.dtype)
-        w, d = m * arr.volume * self.scale, J - 1.0
         if self.mode == "gap":
             return self.gap_energy(u)[0]
-        if self.mode == "anp":  # ½ Σ_n W_n K (J_n − 1)², W_n = Σ_e∋n w_e / 8
-            conn, n_nodes = arr.conn, arr.mass.shape[0]
-            Wn = jnp.zeros(n_nodes, J.dtype).at[conn].add(jnp.broadcast_to(w, conn.shape))
-            Dn = jnp.zeros(n_nodes, J.dtype).at[conn].add(jnp.broadcast_to(w * d, conn.shape))
-            return 0.5 * jnp.max(K) * jnp.sum(Dn * Dn / jnp.where(Wn > 0, Wn, 1.0)) / 8.0
+        K, m = _csf(ph, J.shape[0], J.dtype)
+        w, d, Kc = m * arr.volume * self.scale, J - 1.0, jnp.max(K)
+        if self.mode == "anp":  # ½ Σ_n (W_n / 8) K (J_n − 1)²
+            Wn, dn = self._nodal(arr, w, d)
+            return 0.5 * Kc * jnp.sum(Wn * dn * dn) / 8.0
         j, W = self._coarse(w, d)
-        Kc = jnp.max(K)
         if self.mode == "patch":
             return 0.5 * jnp.sum(
                 w * (Kc * j[self.ids[0]] ** 2 + self.K_loc * (d - j[self.ids[0]]) ** 2)
@@ -176,7 +174,7 @@ class Probe:
         J = _J(ph, arr, st.u)
         K, m = _csf(ph, J.shape[0], J.dtype)
         local = 0.5 * jnp.sum(m * arr.volume * self.scale * K * (J - 1.0) ** 2)
-        rec["internal"] = rec["internal"] - local + self.energy(ph, arr, st.u)
+        rec["internal"] = rec["internal"] - local + self.energy(ph, arr, J, st.u)
         return rec
 
     def install(self):
