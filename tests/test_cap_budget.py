@@ -41,8 +41,13 @@ def test_the_budget_gives_both_numbers_and_refuses_an_unmeasured_resolution():
         for name in ("CMPS95", "CSDM15", "CMPSR95"):
             assert name in b.text
         assert "budget" in b.text
-        for change, third in b.worst.values():
+        for metric, (change, third) in b.worst.items():
             assert change >= 0 and third > 0
+            # one case's own pair, the one with the least margin (not a max and a min mixed)
+            mine = [r for r in _budget_rows() if r["resolution_mm"] == res
+                    and r["metric"] == metric]  # fmt: skip
+            assert (change, third) in [(r["change"], r["distance"] / 3) for r in mine]
+            assert third - change == min(r["distance"] / 3 - r["change"] for r in mine)
         if b.applies:
             assert all(change <= third for change, third in b.worst.values())
 

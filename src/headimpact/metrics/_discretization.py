@@ -276,8 +276,9 @@ class CapBudget:
         Every case of the discretization table at this resolution has every metric's
         change by the cap within a third of the mesh's distance to the limit.
     worst : dict
-        metric -> (largest change over the cases, smallest third of the distance), in
-        percent (CMPS95, CMPSR95) or volume fraction (CSDM15).
+        metric -> (change, third of the distance) of the case with the least margin
+        (third − change), in percent (CMPS95, CMPSR95) or volume fraction (CSDM15): the
+        largest change and the smallest budget can belong to different cases.
     text : str
         One sentence for the README and the report, with both numbers per metric.
     """
@@ -314,8 +315,9 @@ def cap_budget(resolution_mm: float) -> CapBudget:
     worst = {}
     for m in _BUDGET_SHOWN:
         mine = [r for r in rows if r["metric"] == m]
-        if mine:
-            worst[m] = (max(r["change"] for r in mine), min(r["distance"] for r in mine) / 3)
+        if mine:  # the case nearest its budget: its change and its own budget, not a mix
+            tight = min(mine, key=lambda r: r["distance"] / 3 - r["change"])
+            worst[m] = (tight["change"], tight["distance"] / 3)
     if not rows:
         text = (f"the wave-speed cap's change of the metrics was not measured at "
                 f"{resolution_mm:g} mm: the built-in studies run it uncapped")  # fmt: skip
