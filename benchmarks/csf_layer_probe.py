@@ -35,6 +35,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import jax
@@ -70,9 +71,10 @@ def _J(ph, arr, u):
 class Probe:
     """One formulation's pressure p̂_e, its stored energy, and the patched solver functions."""
 
-    def __init__(self, mode, local_bulk, solver, patch_m=None, gap=None):
+    def __init__(self, mode, local_bulk, solver, patch_m=None, gap=None, coarse_bv=False):
         self.mode, self.K_loc, self.solver = mode, float(local_bulk), solver
-        self.gap = gap
+        self.gap, self.patch_m = gap, patch_m
+        self.coarse_bv = coarse_bv and mode in ("patch", "smooth")
         arr = solver.arrays
         n_el = arr.volume.shape[0]
         self.scale = arr.scale if arr.scale is not None else jnp.ones(n_el, solver.dtype)
@@ -163,10 +165,31 @@ class Probe:
         p_hat = 0.0 if self.mode == "gap" else self.pressure(ph, self.solver.arrays, J)
         return P + ((p_hat - K * (J - 1.0)) * m)[None, None, :] * cof, new
 
+    def coarse_viscous(self, ph, arr, u, L):
+        """Bulk viscosity on each support's volume rate r_c, spread as q̂_e = Σ_c φ_c q_c.
+
+        q_c = ρ L_P r_c (b₁ c + b₂² L_P max(−r_c, 0)), the element's form with the support's
+        size L_P for its length; force ∂/∂u Σ_e w_e q̂_e J_e, power Σ_c W_c q_c r_c.
+        """
+        J = _J(ph, arr, u)
+        K, m = _csf(ph, J.shape[0], J.dtype)
+        w = m * arr.volume * self.scale
+        rate, W = self._coarse(w, J * (L[0, 0] + L[1, 1] + L[2, 2]))
+        (g,) = [g for g in ph.groups if "csf" in g.regions]
+        rho, b1, b2 = g.material.density, *ph.bulk_viscosity
+        c = jnp.sqrt(jnp.max(K) / rho)
+        q = rho * self.patch_m * rate * (b1 * c + b2 * b2 * self.patch_m * jnp.maximum(-rate, 0))
+        q_e = jax.lax.stop_gradient(jnp.sum(self.phi * q[self.ids], axis=0))
+        f = jax.grad(lambda uu: jnp.sum(w * q_e * _J(ph, arr, uu)))(u)
+        return f, jnp.sum(W * q * rate)
+
     def internal_force(self, ph, arr, u, v, mat_states, dt):
         f, new, H, L, p_bv = _INTERNAL_FORCE(ph, arr, u, v, mat_states, dt)
         if self.mode == "gap":
             f = f + jax.grad(lambda uu: self.gap_energy(uu)[0])(u)
+        if self.coarse_bv:
+            f_q, p_q = self.coarse_viscous(ph, arr, u, L)
+            f, p_bv = f + f_q, p_bv + p_q
         return f, new, H, L, p_bv
 
     def record(self, ph, arr, st, brain_idx, v_next):
@@ -186,6 +209,30 @@ class Probe:
 
 
 _RECORD, _GROUP_STRESS, _INTERNAL_FORCE = S.record, S._group_stress, S.internal_force
+
+
+class LinearPulse:
+    """a(t) = a₀ sin(πt/T) along x for t < T, no rotation: the CSF must carry ρ a·x."""
+
+    def __init__(self, peak, duration):
+        self.peak, self.duration = peak, duration
+
+    def angular_velocity(self, t):
+        return jnp.zeros(3) * t
+
+    def linear_acceleration(self, t):
+        a = jnp.where(t < self.duration, self.peak * jnp.sin(jnp.pi * t / self.duration), 0.0)
+        return a * jnp.array([1.0, 0.0, 0.0])
+
+
+def _report_linear(solver, fe, body):
+    """Brain MPS95 and the brain's mean displacement in the skull at each sample."""
+    u = np.asarray(fe.state.u, float)
+    brain_nodes = np.unique(np.asarray(body.mesh.elements)[body.sample])
+    print(f"  final brain mean u_x in the skull {1e3 * u[0, brain_nodes].mean():+.4f} mm")
+    for t, m in zip(fe.time, fe.mps95, strict=True):
+        print(f"  {1e3 * t:5.1f} ms  MPS95 {m:.5f}")
+    print(f"peak MPS95 {fe.mps95.max():.5f} at {1e3 * fe.time[np.argmax(fe.mps95)]:.0f} ms")
 
 
 def _area(q, xp):
@@ -234,17 +281,48 @@ def main() -> None:
     ap.add_argument("--patch-mm", type=float, default=48.0)
     ap.add_argument("--local-bulk", type=float, default=1e3, help="K_loc, Pa")
     ap.add_argument("--no-csf-bv", action="store_true")
+    ap.add_argument(
+        "--coarse-bv",
+        action="store_true",
+        help="patch/smooth: bulk viscosity on each support's volume rate",
+    )
+    ap.add_argument(
+        "--load",
+        choices=("body", "linear"),
+        default="body",
+        help="linear: a half-sine linear acceleration along x instead (sphere)",
+    )
+    ap.add_argument("--accel", type=float, default=1000.0, help="linear: peak, m/s²")
+    ap.add_argument("--pulse", type=float, default=10.0, help="linear: duration, ms")
     ap.add_argument("--extruded", action="store_true", help="sphere: rows not anatomical")
+    ap.add_argument("--rows", type=int, default=4, help="rows of the CSF layer")
+    ap.add_argument(
+        "--radial",
+        action="store_true",
+        help="sphere: make_body's csf_layer='radial' (radial columns from the "
+        "brain's surface to the skull's sphere) instead of the extruded layer",
+    )
+    ap.add_argument(
+        "--csf-bulk",
+        type=float,
+        default=None,
+        help="the CSF's own K, Pa (make_body's csf_bulk; default: capped real K)",
+    )
     ap.add_argument("--dtype", default="float32")
     a = ap.parse_args()
     if a.dtype == "float64":
         jax.config.update("jax_enable_x64", True)
     h = a.res * 1e-3
     if a.body == "slab":
-        body = make_body("shear-slab", h, csf_rows=4)
+        body = make_body("shear-slab", h, csf_rows=a.rows)
+    elif a.radial:
+        body = make_body("torsion-sphere", h, smooth=True, csf_rows=a.rows, csf_layer="radial",
+                         csf_bulk=a.csf_bulk)  # fmt: skip
     else:
-        body = make_body("torsion-sphere", h, smooth=True, csf_rows=4,
-                         csf_anatomical=not a.extruded)  # fmt: skip
+        body = make_body("torsion-sphere", h, smooth=True, csf_rows=a.rows,
+                         csf_anatomical=not a.extruded, csf_bulk=a.csf_bulk)  # fmt: skip
+    if a.load == "linear":
+        body = dataclasses.replace(body, kinematics=LinearPulse(a.accel, 1e-3 * a.pulse))
     solver = Solver(body.mesh, body.materials, body.kinematics, dtype=a.dtype,
                     output_interval=1e-3)  # fmt: skip
     if a.no_csf_bv:
@@ -255,13 +333,18 @@ def main() -> None:
         solver.arrays = solver.arrays._replace(rho_c_l=jnp.asarray(rcl))
     if a.mode != "element":
         gap = _gap_data(solver) if a.mode == "gap" else None
-        Probe(a.mode, a.local_bulk, solver, a.patch_mm * 1e-3, gap).install()
+        Probe(a.mode, a.local_bulk, solver, a.patch_mm * 1e-3, gap, a.coarse_bv).install()
     t0 = time.perf_counter()
     fe = run_fe(body, a.t_end * 1e-3, sample_interval=1e-3, solver=solver)
     exact = np.interp(fe.time, *(lambda e: (e.time, e.mps95))(body.exact(a.t_end * 1e-3)))
-    print(f"{a.body} {a.res:g} mm, {a.mode}, K_loc {a.local_bulk:g}, CSF bulk viscosity "
-          f"{'off' if a.no_csf_bv else 'on'}: {fe.info['steps']} steps, "
-          f"{time.perf_counter() - t0:.0f} s")  # fmt: skip
+    bv = "coarse" if a.coarse_bv else "off" if a.no_csf_bv else "on"
+    print(
+        f"{a.body} {a.res:g} mm, {a.load} load, {a.mode}, K_loc {a.local_bulk:g}, CSF bulk "
+        f"viscosity {bv}: {fe.info['steps']} steps, {time.perf_counter() - t0:.0f} s"
+    )
+    if a.load == "linear":
+        _report_linear(solver, fe, body)
+        return
     for t, m, e in zip(fe.time, fe.mps95, exact, strict=True):
         print(f"  {1e3 * t:5.1f} ms  MPS95 {m:.5f}  exact {e:.5f}")
     i, j = int(np.argmax(fe.mps95)), int(np.argmax(exact))

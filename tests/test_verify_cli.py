@@ -47,6 +47,8 @@ def test_verify_shear_slab_writes_json_and_png(tmp_path, capsys):
         (["shear-slab", "--smooth"], "--smooth"),
         (["shear-slab", "--sample", "10"], "--sample"),
         (["shear-slab", "--element", "c3d8"], "hex8-sri"),
+        (["shear-slab", "--csf-rows", "4", "--csf-layer", "radial"], "csf_layer"),
+        (["torsion-sphere", "--csf-rows", "4", "--csf-layer", "radial"], "smooth=True"),
     ],
 )
 def test_verify_refuses_bad_input(tmp_path, capsys, args, message):

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from headimpact.errors import ParameterError
 from headimpact.verify import make_body, run_fe, verify
 
 
@@ -99,3 +100,50 @@ def test_a_thinned_layer_at_its_anatomical_thickness_is_the_full_layer(slab4):
     assert ref.mps95[-1] > 1e-4  # the front has reached the brain and strains it
     np.testing.assert_allclose(same.mps95, ref.mps95, rtol=2e-3, atol=1e-3 * ref.mps95.max())
     assert same.info["dt_s"] == pytest.approx(ref.info["dt_s"], rel=1e-2)  # measured 0.35 %
+
+
+def test_the_radial_layer_is_the_exact_problems_shell():
+    """Sphere, 10 mm voxels, 4 rows: every column runs along its radius from the brain to the
+    skull's sphere r = b, so the rows turn rigidly in the exact twist. The extruded layer (as
+    on the head) offsets the brain's facets instead: its skull lies 78.9–82.2 mm out."""
+    from headimpact.geometry import REGION_ID, corner_quality, hex_volumes
+
+    radial = make_body("torsion-sphere", 0.01, smooth=True, csf_rows=4, csf_layer="radial")
+    extruded = make_body("torsion-sphere", 0.01, smooth=True, csf_rows=4)
+    assert radial.parameters["csf_layer"] == "radial"
+    assert extruded.parameters["csf_layer"] == "extruded"
+    m = radial.mesh
+    r_skull = np.linalg.norm(m.nodes[m.skull_nodes], axis=1)
+    np.testing.assert_allclose(r_skull, 0.08, rtol=1e-12)
+    e = extruded.mesh
+    r_ext = np.linalg.norm(e.nodes[np.unique(e.elements[e.region == REGION_ID["csf"]])], axis=1)
+    r_ext_skull = r_ext[e.skull_nodes[np.unique(e.elements[e.region == REGION_ID["csf"]])]]
+    assert r_ext_skull.max() - r_ext_skull.min() > 2e-3  # measured 3.3 mm
+    csf = m.region == REGION_ID["csf"]
+    x = m.nodes[m.elements[csf]]  # (e, 8, 3): corners k and k + 4 on one radius
+    cross = np.cross(x[:, :4], x[:, 4:])
+    assert np.abs(cross).max() < 1e-12 * 0.08**2
+    shell = 4 / 3 * np.pi * (0.08**3 - 0.07**3)
+    assert hex_volumes(m.nodes, m.elements[csf]).sum() == pytest.approx(shell, rel=0.02)
+    assert corner_quality(m.nodes, m.elements).min() >= 0.2
+    assert radial.materials["csf"].bulk_modulus == extruded.materials["csf"].bulk_modulus
+    for kw in ({"smooth": False}, {"csf_anatomical": True}, {"csf_rows": 0}):
+        args = {"smooth": True, "csf_rows": 4, "csf_layer": "radial", **kw}
+        with pytest.raises(ParameterError, match="csf_layer"):
+            make_body("torsion-sphere", 0.01, **args)
+    with pytest.raises(ParameterError, match="csf_layer"):
+        make_body("shear-slab", 0.006, csf_rows=4, csf_layer="radial")
+    with pytest.raises(ParameterError, match="csf_layer"):
+        make_body("torsion-sphere", 0.01, smooth=True, csf_rows=4, csf_layer="concentric")
+
+
+def test_the_radial_layer_keeps_the_sphere_at_rest_until_the_shear_front_arrives():
+    """Sphere, 10 mm voxels, 4 rows, float32, first 5 ms: the exact brain is at rest (the
+    CSF's shear wave needs 14 ms to cross 10 mm). The extruded layer's gap varies by 3 mm, so
+    the twist squeezes its CSF and strains the brain at once (MPS95 2.6e-3 at 5 ms, measured);
+    on the radial layer it stays below 1.2e-3 (measured 7.0e-4; 2.4e-4 with every brain
+    surface node on r = a, which the elements' quality floor does not allow)."""
+    body = make_body("torsion-sphere", 0.01, smooth=True, csf_rows=4, csf_layer="radial")
+    fe = run_fe(body, 0.005, sample_interval=0.005)
+    assert fe.time[-1] == pytest.approx(0.005)
+    assert 0 < fe.mps95[-1] < 1.2e-3

@@ -48,6 +48,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --csf-rows: rows the extrusion shortened run at the full layer's compliance",
     )
     parser.add_argument(
+        "--csf-layer", choices=("extruded", "radial"), default="extruded",
+        help="with --csf-rows: rows offset from the brain as on the head (extruded), or, on the "
+        "smoothed sphere, radial columns out to the skull's sphere (the exact problem's layer)",
+    )  # fmt: skip
+    parser.add_argument(
         "--element", default="c3d8r", metavar="NAME",
         help="element formulation: c3d8r, hex8-as or hex8-sri (c3d8r)",
     )  # fmt: skip
@@ -93,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
     make_element(args.element)  # a wrong name is refused before the body is built
     h = args.resolution * 1e-3
     body = make_body(args.name, h, smooth=args.smooth, csf_rows=args.csf_rows,
-                     csf_anatomical=args.csf_anatomical)  # fmt: skip
+                     csf_anatomical=args.csf_anatomical, csf_layer=args.csf_layer)  # fmt: skip
     prepare_output(args.out)
     bar, update = _progress(not args.quiet)
     if bar is not None:

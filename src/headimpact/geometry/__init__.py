@@ -23,6 +23,7 @@ from headimpact.geometry._smooth import (
     hex_volumes,
     interface_faces,
     smooth_interfaces,
+    snap_to_ellipsoids,
 )
 from headimpact.geometry._voxelmesh import voxels_to_mesh
 from headimpact.geometry._writers import (
@@ -57,6 +58,7 @@ __all__ = [
     "resolve_layer",
     "shell_within",
     "smooth_interfaces",
+    "snap_to_ellipsoids",
     "interface_faces",
     "hex_volumes",
     "corner_quality",

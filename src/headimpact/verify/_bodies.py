@@ -9,6 +9,9 @@
   one-point hexahedron is exact for linear fields).
 - :func:`torsion_sphere_mesh`: :func:`headimpact.geometry.sphere_phantom`
   (voxel staircase; ``smooth=True`` moves the interface nodes onto the spheres).
+- :func:`radial_layer`: the smoothed sphere's brain with its CSF as concentric shells
+  r = a … b, the layer of the exact problem (the head's extruded layer,
+  :func:`headimpact.geometry.resolve_layer`, is the other way to resolve it).
 - :class:`HalfSineTranslation`: plates translating in x (a linear-acceleration
   kinematics for the solver's skull frame); the sphere rotates with
   :func:`headimpact.loading.single_axis` about z.
@@ -22,13 +25,22 @@ import jax.numpy as jnp
 import numpy as np
 
 from headimpact.errors import ParameterError
-from headimpact.geometry import REGION_ID, HexMesh, sphere_phantom, voxels_to_mesh
+from headimpact.geometry import (
+    REGION_ID,
+    HexMesh,
+    corner_quality,
+    interface_faces,
+    snap_to_ellipsoids,
+    sphere_phantom,
+    voxels_to_mesh,
+)
 
 __all__ = [
     "BRAIN_REGION",
     "HalfSineTranslation",
     "shear_slab_mesh",
     "torsion_sphere_mesh",
+    "radial_layer",
     "middle_third",
 ]
 
@@ -189,3 +201,69 @@ def torsion_sphere_mesh(
             "resolution", resolution, "a voxel size that keeps CSF between brain and skull"
         )
     return mesh
+
+
+def radial_layer(mesh: HexMesh, brain_radius: float, csf_thickness: float, rows: int) -> HexMesh:
+    """The torsion sphere's brain with its CSF as ``rows`` radial rows out to the sphere r = b.
+
+    The brain's surface nodes are moved towards r = a as far as its elements' quality floor
+    lets them (:func:`headimpact.geometry.snap_to_ellipsoids`: 0.79 / 0.46 / 0.39 / 0.30 mm
+    from it at most at 10 / 6 / 4 / 3 mm). Each surface node x (radius r) then stands a
+    column of nodes along its radius, x̂ (r + k (b − r) / rows), k = 1 … rows, shared by the
+    faces around it, so the layer fills the gap between the brain and the skull's sphere,
+    and its rows are spheres but for the brain's own faceting. That is the exact problem's
+    layer. The layer the head gets, :func:`headimpact.geometry.resolve_layer`, offsets the
+    brain's faceted surface by the thickness instead. On the sphere its outer surface is
+    then not r = b (72.6–81.5 mm at 6 mm voxels), and the twist must squeeze its CSF
+    (``benchmarks/NOTES.md``, "The sphere's extruded layer squeezes"). The voxel CSF and
+    skull are dropped: the outer sphere's nodes are the rigid skull.
+
+    Parameters
+    ----------
+    mesh : HexMesh
+        :func:`torsion_sphere_mesh`, its brain region ``BRAIN_REGION`` (smoothed or not).
+    brain_radius, csf_thickness : float
+        a and b − a, m.
+    rows : int
+        Elements through the layer, >= 1.
+
+    Returns
+    -------
+    HexMesh
+        The brain's elements first (their order and regions), then the layer's, face by
+        face, row by row (region ``csf``); ``voxel_size`` None.
+    """
+    if int(rows) != rows or rows < 1:
+        raise ParameterError("rows", rows, "an integer >= 1")
+    rows = int(rows)
+    brain = mesh.region == REGION_ID[BRAIN_REGION]
+    a, b = float(brain_radius), float(brain_radius) + float(csf_thickness)
+    faces = interface_faces(mesh.elements, brain, ~brain)  # right-hand normal out of the brain
+    surf, local = np.unique(faces, return_inverse=True)
+    local = local.reshape(faces.shape)
+    used = np.unique(mesh.elements[brain])
+    renum = np.full(mesh.n_nodes, -1, np.int64)
+    renum[used] = np.arange(len(used))
+    brain_el = renum[mesh.elements[brain]]
+    on_surface = np.zeros(len(used), bool)
+    on_surface[renum[surf]] = True
+    X = snap_to_ellipsoids(mesh.nodes[used], brain_el, [(on_surface, np.full(3, a))])
+    base = X[renum[surf]]
+    r = np.linalg.norm(base, axis=1)
+    if r.max() >= b:
+        raise ParameterError("csf_thickness", csf_thickness, f"> {1e3 * (r.max() - a):.3g} mm",
+                             "the brain reaches the skull's sphere")  # fmt: skip
+    shells = [base * ((r + k * (b - r) / rows) / r)[:, None] for k in range(1, rows + 1)]
+    n0, ns = len(used), len(surf)
+    level = [renum[faces]] + [n0 + (k - 1) * ns + local for k in range(1, rows + 1)]
+    layer = np.concatenate([np.concatenate([level[k], level[k + 1]], axis=1) for k in range(rows)])
+    nodes = np.concatenate([X, *shells])
+    elements = np.concatenate([brain_el, layer]).astype(np.int32)
+    region = np.concatenate([mesh.region[brain], np.full(len(layer), REGION_ID["csf"])])
+    skull = np.zeros(len(nodes), bool)
+    skull[n0 + (rows - 1) * ns :] = True
+    quality = corner_quality(nodes, elements)
+    if quality.min() <= 0:
+        raise ParameterError("mesh", f"an element with corner quality {quality.min():.3f}",
+                             "a brain surface the radial rows can stand on")  # fmt: skip
+    return HexMesh(nodes, elements, region.astype(np.int32), skull)

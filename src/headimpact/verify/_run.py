@@ -27,6 +27,7 @@ from headimpact.verify._bodies import (
     BRAIN_REGION,
     HalfSineTranslation,
     middle_third,
+    radial_layer,
     shear_slab_mesh,
     torsion_sphere_mesh,
 )
@@ -38,6 +39,9 @@ __all__ = ["BODIES", "Body", "Comparison", "FEResult", "make_body", "run_fe", "c
 
 #: Body name → JSON file written by ``headimpact verify``.
 BODIES = {"shear-slab": "shear_slab.json", "torsion-sphere": "torsion_sphere.json"}
+
+#: How a resolved CSF layer is built (``make_body``'s ``csf_layer``).
+LAYERS = ("extruded", "radial")
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,8 +89,12 @@ def _resolved(mesh: HexMesh, rows: int, thickness: float, anatomical: bool = Fal
     return resolve_layer(mesh, csf, thickness, rows, outer=("skull",), anatomical=anatomical)[0]
 
 
-def _slab(resolution: float, smooth: bool, lb, lc, rows: int = 0, anatomical: bool = False):
-    """Parameters, mesh, kinematics, sample and exact answer of the shear slab."""
+def _slab(resolution: float, smooth: bool, lb, lc, rows: int = 0, anatomical: bool = False,
+          radial: bool = False):  # fmt: skip
+    """Parameters, mesh, kinematics, sample and exact answer of the shear slab.
+
+    Its layers are flat: ``radial`` is the sphere's, refused by :func:`make_body`.
+    """
     if smooth:
         raise ParameterError("smooth", smooth, "False for the shear slab (flat layers)")
     p = {
@@ -113,13 +121,17 @@ def _slab(resolution: float, smooth: bool, lb, lc, rows: int = 0, anatomical: bo
     return p, mesh, kin, middle_third(mesh), exact
 
 
-def _sphere(resolution: float, smooth: bool, lb, lc, rows: int = 0, anatomical: bool = False):
+def _sphere(resolution: float, smooth: bool, lb, lc, rows: int = 0, anatomical: bool = False,
+            radial: bool = False):  # fmt: skip
     """Parameters, mesh, kinematics, sample and exact answer of the torsion sphere."""
     from headimpact.loading import single_axis
 
     p = {"brain_radius_m": 0.07, "csf_thickness_m": 0.01, "peak_rad_s": 15.0, "pulse_s": 0.015}
     mesh = torsion_sphere_mesh(resolution, p["brain_radius_m"], p["csf_thickness_m"], smooth=smooth)
-    mesh = _resolved(mesh, rows, p["csf_thickness_m"], anatomical)
+    if radial:
+        mesh = radial_layer(mesh, p["brain_radius_m"], p["csf_thickness_m"], rows)
+    else:
+        mesh = _resolved(mesh, rows, p["csf_thickness_m"], anatomical)
     kin = single_axis("z", n_cycles=1, peak=p["peak_rad_s"], duration=p["pulse_s"])
 
     def exact(t_end):
@@ -144,6 +156,7 @@ def make_body(
     csf_bulk: float | None = None,
     csf_rows: int = 0,
     csf_anatomical: bool = False,
+    csf_layer: str = "extruded",
 ) -> Body:
     """Build a verification body at voxel size ``resolution`` (m).
 
@@ -167,6 +180,13 @@ def make_body(
         With ``csf_rows``: the rows of columns the extrusion shortened run at the full
         layer's compliance (``resolve_layer``'s ``anatomical``; the smoothed sphere's
         10 mm layer is extruded 4.1 mm thin in places at 6 mm voxels).
+    csf_layer : {"extruded", "radial"}
+        With ``csf_rows``: how the rows are built. "extruded" (default): as on the head,
+        offsets of the brain's surface (:func:`headimpact.geometry.resolve_layer`).
+        "radial" (the smoothed sphere only): radial columns from the brain's surface to the
+        skull's sphere r = b (:func:`~headimpact.verify._bodies.radial_layer`), the exact
+        problem's concentric layer, so the run measures the layer's resolution without the
+        extrusion's geometry.
     """
     if name not in BODIES:
         raise ParameterError(
@@ -181,10 +201,19 @@ def make_body(
     if csf_anatomical and not csf_rows:
         raise ParameterError("csf_anatomical", csf_anatomical, "False with csf_rows = 0",
                              "it applies to a resolved layer: give csf_rows > 0")  # fmt: skip
+    if csf_layer not in LAYERS:
+        raise ParameterError("csf_layer", csf_layer, " or ".join(LAYERS))
+    radial = csf_layer == "radial"
+    if radial and not (name == "torsion-sphere" and smooth and csf_rows and not csf_anatomical):
+        raise ParameterError("csf_layer", csf_layer, "'extruded' here",
+                             "the radial layer is the smoothed sphere's, with csf_rows > 0: "
+                             "pass name='torsion-sphere', smooth=True, csf_rows=N and no "
+                             "csf_anatomical (its rows are never shortened)")  # fmt: skip
     p, mesh, kin, sample, exact = build(resolution, smooth, lb, lc, int(csf_rows),
-                                        bool(csf_anatomical))  # fmt: skip
+                                        bool(csf_anatomical), radial)  # fmt: skip
     p["csf_rows"] = int(csf_rows)
     p["csf_anatomical"] = bool(csf_anatomical)
+    p["csf_layer"] = csf_layer if csf_rows else "voxels"
     if csf_rows and csf_bulk is None:  # the layer's rows keep the brain's step, as in a study
         row = p["csf_thickness_m"] / csf_rows
         materials = cap_layer(materials, "csf", row, resolution, brain.wave_speed())[0]
@@ -331,6 +360,7 @@ def verify(
     csf_bulk: float | None = None,
     csf_rows: int = 0,
     csf_anatomical: bool = False,
+    csf_layer: str = "extruded",
     dtype="float32",
     sample_interval: float = 1e-3,
     progress: Callable[[float, float], None] | None = None,
@@ -338,7 +368,7 @@ def verify(
 ) -> tuple[Body, FEResult, Comparison]:
     """Build body ``name`` at ``resolution`` (m), run it, and compare with the exact answer."""
     body = make_body(name, resolution, smooth=smooth, csf_bulk=csf_bulk, csf_rows=csf_rows,
-                     csf_anatomical=csf_anatomical)  # fmt: skip
+                     csf_anatomical=csf_anatomical, csf_layer=csf_layer)  # fmt: skip
     fe = run_fe(body, t_end, sample_interval=sample_interval, dtype=dtype, progress=progress,
                 element=element)  # fmt: skip
     return body, fe, compare(fe, body.exact(t_end))
