@@ -206,9 +206,10 @@ def make_body(
     radial = csf_layer == "radial"
     if radial and not (name == "torsion-sphere" and smooth and csf_rows and not csf_anatomical):
         raise ParameterError("csf_layer", csf_layer, "'extruded' here",
-                             "the radial layer is the smoothed sphere's, with csf_rows > 0: "
-                             "pass name='torsion-sphere', smooth=True, csf_rows=N and no "
-                             "csf_anatomical (its rows are never shortened)")  # fmt: skip
+                             "the radial layer is the smoothed sphere's: pass the torsion "
+                             "sphere with smooth=True (--smooth) and csf_rows=N > 0 "
+                             "(--csf-rows N), without csf_anatomical (its rows are never "
+                             "shortened)")  # fmt: skip
     p, mesh, kin, sample, exact = build(resolution, smooth, lb, lc, int(csf_rows),
                                         bool(csf_anatomical), radial)  # fmt: skip
     p["csf_rows"] = int(csf_rows)
