@@ -24,7 +24,11 @@ Formulations (``--mode``):
   when each row of the layer turns rigidly, as in the exact twist.
 
 ``--no-csf-bv`` switches the bulk viscosity off in the CSF elements (it acts on each
-element's tr L with the capped K's wave speed).
+element's tr L with the capped K's wave speed). ``--load linear`` replaces the twist by a
+half-sine linear acceleration along x (``--accel``, ``--pulse``) and prints the brain's
+mean displacement in the skull; ``--radial`` builds the sphere's layer as radial rows
+(``make_body``'s ``csf_layer="radial"``, ``--rows``); ``--csf-bulk`` sets the CSF's own K
+(``benchmarks/NOTES.md``, "The sphere's extruded layer squeezes").
 
 Usage::
 
@@ -71,10 +75,9 @@ def _J(ph, arr, u):
 class Probe:
     """One formulation's pressure p̂_e, its stored energy, and the patched solver functions."""
 
-    def __init__(self, mode, local_bulk, solver, patch_m=None, gap=None, coarse_bv=False):
+    def __init__(self, mode, local_bulk, solver, patch_m=None, gap=None):
         self.mode, self.K_loc, self.solver = mode, float(local_bulk), solver
-        self.gap, self.patch_m = gap, patch_m
-        self.coarse_bv = coarse_bv and mode in ("patch", "smooth")
+        self.gap = gap
         arr = solver.arrays
         n_el = arr.volume.shape[0]
         self.scale = arr.scale if arr.scale is not None else jnp.ones(n_el, solver.dtype)
@@ -165,31 +168,10 @@ class Probe:
         p_hat = 0.0 if self.mode == "gap" else self.pressure(ph, self.solver.arrays, J)
         return P + ((p_hat - K * (J - 1.0)) * m)[None, None, :] * cof, new
 
-    def coarse_viscous(self, ph, arr, u, L):
-        """Bulk viscosity on each support's volume rate r_c, spread as q̂_e = Σ_c φ_c q_c.
-
-        q_c = ρ L_P r_c (b₁ c + b₂² L_P max(−r_c, 0)), the element's form with the support's
-        size L_P for its length; force ∂/∂u Σ_e w_e q̂_e J_e, power Σ_c W_c q_c r_c.
-        """
-        J = _J(ph, arr, u)
-        K, m = _csf(ph, J.shape[0], J.dtype)
-        w = m * arr.volume * self.scale
-        rate, W = self._coarse(w, J * (L[0, 0] + L[1, 1] + L[2, 2]))
-        (g,) = [g for g in ph.groups if "csf" in g.regions]
-        rho, b1, b2 = g.material.density, *ph.bulk_viscosity
-        c = jnp.sqrt(jnp.max(K) / rho)
-        q = rho * self.patch_m * rate * (b1 * c + b2 * b2 * self.patch_m * jnp.maximum(-rate, 0))
-        q_e = jax.lax.stop_gradient(jnp.sum(self.phi * q[self.ids], axis=0))
-        f = jax.grad(lambda uu: jnp.sum(w * q_e * _J(ph, arr, uu)))(u)
-        return f, jnp.sum(W * q * rate)
-
     def internal_force(self, ph, arr, u, v, mat_states, dt):
         f, new, H, L, p_bv = _INTERNAL_FORCE(ph, arr, u, v, mat_states, dt)
         if self.mode == "gap":
             f = f + jax.grad(lambda uu: self.gap_energy(uu)[0])(u)
-        if self.coarse_bv:
-            f_q, p_q = self.coarse_viscous(ph, arr, u, L)
-            f, p_bv = f + f_q, p_bv + p_q
         return f, new, H, L, p_bv
 
     def record(self, ph, arr, st, brain_idx, v_next):
@@ -282,11 +264,6 @@ def main() -> None:
     ap.add_argument("--local-bulk", type=float, default=1e3, help="K_loc, Pa")
     ap.add_argument("--no-csf-bv", action="store_true")
     ap.add_argument(
-        "--coarse-bv",
-        action="store_true",
-        help="patch/smooth: bulk viscosity on each support's volume rate",
-    )
-    ap.add_argument(
         "--load",
         choices=("body", "linear"),
         default="body",
@@ -333,11 +310,11 @@ def main() -> None:
         solver.arrays = solver.arrays._replace(rho_c_l=jnp.asarray(rcl))
     if a.mode != "element":
         gap = _gap_data(solver) if a.mode == "gap" else None
-        Probe(a.mode, a.local_bulk, solver, a.patch_mm * 1e-3, gap, a.coarse_bv).install()
+        Probe(a.mode, a.local_bulk, solver, a.patch_mm * 1e-3, gap).install()
     t0 = time.perf_counter()
     fe = run_fe(body, a.t_end * 1e-3, sample_interval=1e-3, solver=solver)
     exact = np.interp(fe.time, *(lambda e: (e.time, e.mps95))(body.exact(a.t_end * 1e-3)))
-    bv = "coarse" if a.coarse_bv else "off" if a.no_csf_bv else "on"
+    bv = "off" if a.no_csf_bv else "on"
     print(
         f"{a.body} {a.res:g} mm, {a.load} load, {a.mode}, K_loc {a.local_bulk:g}, CSF bulk "
         f"viscosity {bv}: {fe.info['steps']} steps, {time.perf_counter() - t0:.0f} s"

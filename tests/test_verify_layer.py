@@ -116,8 +116,9 @@ def test_the_radial_layer_is_the_exact_problems_shell():
     r_skull = np.linalg.norm(m.nodes[m.skull_nodes], axis=1)
     np.testing.assert_allclose(r_skull, 0.08, rtol=1e-12)
     e = extruded.mesh
-    r_ext = np.linalg.norm(e.nodes[np.unique(e.elements[e.region == REGION_ID["csf"]])], axis=1)
-    r_ext_skull = r_ext[e.skull_nodes[np.unique(e.elements[e.region == REGION_ID["csf"]])]]
+    on_skull = np.zeros(e.n_nodes, bool)
+    on_skull[e.elements[e.region == REGION_ID["csf"]].ravel()] = True
+    r_ext_skull = np.linalg.norm(e.nodes[on_skull & e.skull_nodes], axis=1)
     assert r_ext_skull.max() - r_ext_skull.min() > 2e-3  # measured 3.3 mm
     csf = m.region == REGION_ID["csf"]
     x = m.nodes[m.elements[csf]]  # (e, 8, 3): corners k and k + 4 on one radius

@@ -16,6 +16,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 import numpy as np
 
@@ -89,12 +90,8 @@ def _resolved(mesh: HexMesh, rows: int, thickness: float, anatomical: bool = Fal
     return resolve_layer(mesh, csf, thickness, rows, outer=("skull",), anatomical=anatomical)[0]
 
 
-def _slab(resolution: float, smooth: bool, lb, lc, rows: int = 0, anatomical: bool = False,
-          radial: bool = False):  # fmt: skip
-    """Parameters, mesh, kinematics, sample and exact answer of the shear slab.
-
-    Its layers are flat: ``radial`` is the sphere's, refused by :func:`make_body`.
-    """
+def _slab(resolution: float, smooth: bool, lb, lc, rows: int = 0, anatomical: bool = False):
+    """Parameters, mesh, kinematics, sample and exact answer of the shear slab."""
     if smooth:
         raise ParameterError("smooth", smooth, "False for the shear slab (flat layers)")
     p = {
@@ -210,8 +207,10 @@ def make_body(
                              "sphere with smooth=True (--smooth) and csf_rows=N > 0 "
                              "(--csf-rows N), without csf_anatomical (its rows are never "
                              "shortened)")  # fmt: skip
+    if radial:
+        build = partial(_sphere, radial=True)
     p, mesh, kin, sample, exact = build(resolution, smooth, lb, lc, int(csf_rows),
-                                        bool(csf_anatomical), radial)  # fmt: skip
+                                        bool(csf_anatomical))  # fmt: skip
     p["csf_rows"] = int(csf_rows)
     p["csf_anatomical"] = bool(csf_anatomical)
     p["csf_layer"] = csf_layer if csf_rows else "voxels"
