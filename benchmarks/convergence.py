@@ -13,7 +13,8 @@ exists is skipped, so the reference survives a session's end or a machine change
 Mesh kinds: ``voxels`` (today's uniform voxel head) and ``resolved`` (the CSF layer
 resolved across its anatomical thickness, ``[head] csf_rows``); ``resolved-anatomical``:
 the layer's rows thinned at tight folds at the compliance of its full thickness
-(``[head] csf_layer_thickness = "anatomical"``).
+(``[head] csf_layer_thickness = "anatomical"``); ``-faired``: the layer between faired
+brain and skull surfaces (``[head] csf_layer_shape = "faired"``).
 
     uv run python benchmarks/convergence.py --mesh voxels --elements c3d8r --res 6,4,3 \\
         --beside "nothing"                       # runs what is missing, one at a time
@@ -51,6 +52,7 @@ def _parse(argv):
                    help="folder of the runs' studies (checkpoints, resumable)")  # fmt: skip
     p.add_argument("--mesh", default="voxels",
                    help="voxels, resolved, resolved-anatomical; "
+                        "+'-faired': the layer between faired surfaces, "
                         "+'-tc': thickness-consistent membranes, "
                         "+'-smooth': faired interfaces")  # fmt: skip
     p.add_argument("--elements", default="c3d8r")
@@ -81,6 +83,7 @@ def row_name(mesh: str, element: str, res: float, variant: str, axis: str) -> st
 
 def _config(mesh: str, element: str, res: float, variant: str, axis: str, cap: bool) -> dict:
     from headimpact.study import load_config
+    from headimpact.study.plan import mesh_kind
 
     config = load_config("paper-single-axis")
     config["study"]["name"] = f"convergence {row_name(mesh, element, res, variant, axis)}"
@@ -91,6 +94,8 @@ def _config(mesh: str, element: str, res: float, variant: str, axis: str, cap: b
     # the thinned rows at the full layer's compliance, or as extruded (the study default is
     # "anatomical" since 2026-12-24: a "resolved" row must say "extruded")
     config["head"]["csf_layer_thickness"] = "anatomical" if "-anatomical" in mesh else "extruded"
+    if "-faired" in mesh:  # the layer between faired brain and skull surfaces
+        config["head"]["csf_layer_shape"] = "faired"
     if "-tc" in mesh:  # thickness-consistent membranes (E·t of the 1 mm mesh)
         config["head"]["membrane_stiffness"] = "thickness-consistent"
     if "-smooth" in mesh:  # the brain-CSF and CSF-dura staircases faired
@@ -102,6 +107,10 @@ def _config(mesh: str, element: str, res: float, variant: str, axis: str, cap: b
     config["solver"]["wave_speed_cap_m_s"] = -1.0 if cap else 0.0
     for key in ("vtu", "figures", "report"):
         config["output"][key] = False
+    if mesh_kind(config["head"]) != mesh:
+        raise SystemExit(f"--mesh {mesh}: not a mesh name (the config builds "
+                         f"{mesh_kind(config['head'])!r}; suffixes in this order: "
+                         "-anatomical, -faired, -tc, -smooth)")  # fmt: skip
     return config
 
 

@@ -48,9 +48,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --csf-rows: rows the extrusion shortened run at the full layer's compliance",
     )
     parser.add_argument(
-        "--csf-layer", choices=("extruded", "radial"), default="extruded",
-        help="with --csf-rows: rows offset from the brain as on the head (extruded), or, on the "
-        "smoothed sphere, radial columns out to the skull's sphere (the exact problem's layer)",
+        "--csf-layer", choices=("extruded", "radial", "faired"), default="extruded",
+        help="with --csf-rows: rows offset from the brain's faces (extruded); on the smoothed "
+        "sphere, radial columns out to the skull's sphere (radial, the exact problem's layer); "
+        "or between faired surfaces, as the head's csf_layer_shape = 'faired' (faired)",
     )  # fmt: skip
     parser.add_argument(
         "--element", default="c3d8r", metavar="NAME",

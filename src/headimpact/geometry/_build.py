@@ -30,6 +30,8 @@ __all__ = ["HeadModel", "build_head", "region_table", "MAX_RESOLUTION_MM"]
 MAX_RESOLUTION_MM = 10.0
 #: Most rows of a resolved CSF layer.
 MAX_CSF_ROWS = 32
+#: Shapes of a resolved CSF layer (``build_head``'s ``csf_layer_shape``).
+LAYER_SHAPES = ("offset", "faired")
 
 _DENSITY_HINT = (
     "pass densities=region_densities(materials) with the region -> material mapping the "
@@ -187,7 +189,7 @@ def _centre_of_mass(region: np.ndarray, corner_affine: np.ndarray, rho: np.ndarr
 
 
 def _resolve_csf(mesh: HexMesh, pairs: GyralSulcalPairs, t: Thickness, h: float, rows: int,
-                 anatomical: bool = False):  # fmt: skip
+                 anatomical: bool = False, fair: bool = False):  # fmt: skip
     """The subarachnoid CSF within ``t.csf_mm`` of the dura as ``rows`` rows ``t.csf_mm`` thick.
 
     The layer is the CSF within ``t.voxels("csf_mm", h)`` node-sharing steps of the
@@ -200,7 +202,7 @@ def _resolve_csf(mesh: HexMesh, pairs: GyralSulcalPairs, t: Thickness, h: float,
     outer = np.isin(mesh.region, [REGION_ID["dura"], REGION_ID["skull"]])
     layer = shell_within(mesh, csf, outer, t.voxels("csf_mm", h))
     resolved, report, new_index = resolve_layer(mesh, layer, t.csf_mm * 1e-3, rows,
-                                                anatomical=anatomical)  # fmt: skip
+                                                anatomical=anatomical, fair=fair)  # fmt: skip
     pairs = replace(pairs, gyral=new_index[pairs.gyral], sulcal=new_index[pairs.sulcal])
     return resolved, pairs, report
 
@@ -221,6 +223,7 @@ def build_head(
     foramen_margin_mm: float = 2.0,
     csf_rows: int = 0,
     csf_anatomical: bool = False,
+    csf_layer_shape: str = "offset",
     smooth: bool = False,
 ) -> HeadModel:
     """Build the 14-region voxel hexahedral head model (SPEC §3).
@@ -257,6 +260,12 @@ def build_head(
         With ``csf_rows``: the rows of columns shortened at tight folds run at the
         compliance of the full ``csf_mm`` (``resolve_layer``'s ``anatomical``: the
         extruded layer's mean thickness falls to 2.06 mm at 3 mm voxels otherwise).
+    csf_layer_shape : {"offset", "faired"}
+        With ``csf_rows``: "offset" (default), the rows offset from the brain's faces, so
+        the rigid outer surface is the offset of a staircase; "faired", the layer between
+        faired surfaces, the brain's faired and the skull's the parallel surface at
+        ``csf_mm``, faired as well (``resolve_layer``'s ``fair``), which a twist of the brain
+        does not squeeze.
     smooth : bool
         Fair the brain–CSF and CSF–dura staircases (before any ``csf_rows``, whose
         layer is then extruded from the smoothed brain surface): every region keeps
@@ -299,6 +308,11 @@ def build_head(
             "csf_rows", csf_rows, f"an integer 0-{MAX_CSF_ROWS}",
             "0 keeps the CSF as voxels; 4-8 rows resolve its shear wave (benchmarks/NOTES.md)",
         )  # fmt: skip
+    if csf_layer_shape not in LAYER_SHAPES:
+        raise ParameterError("csf_layer_shape", csf_layer_shape, " or ".join(LAYER_SHAPES))
+    if csf_layer_shape != "offset" and not csf_rows:
+        raise ParameterError("csf_layer_shape", csf_layer_shape, "'offset' with csf_rows = 0",
+                             "it applies to a resolved layer: give csf_rows > 0")  # fmt: skip
     if csf_anatomical and not csf_rows:
         raise ParameterError("csf_anatomical", csf_anatomical, "False with csf_rows = 0",
                              "it applies to a resolved layer: give csf_rows > 0")  # fmt: skip
@@ -337,7 +351,8 @@ def build_head(
         mesh, smoothing = _smooth_head(mesh, h)
     layer = None
     if csf_rows:
-        mesh, pairs, layer = _resolve_csf(mesh, pairs, t, h, csf_rows, csf_anatomical)
+        mesh, pairs, layer = _resolve_csf(mesh, pairs, t, h, csf_rows, csf_anatomical,
+                                          csf_layer_shape == "faired")  # fmt: skip
     parameters = {
         "resolution_mm": h,
         "seed": seed,

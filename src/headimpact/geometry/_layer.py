@@ -54,6 +54,7 @@ import numpy as np
 
 from headimpact.errors import InputError, ParameterError
 from headimpact.geometry._hexmesh import HexMesh, face_pairs
+from headimpact.geometry._smooth import quad_edges, smooth_interfaces, taubin
 from headimpact.regions import REGION_ID
 
 __all__ = ["LayerReport", "resolve_layer", "shell_within", "MIN_SCALED_JACOBIAN"]
@@ -91,6 +92,8 @@ class LayerReport:
     anatomical : bool
         The shortened columns carry their thickness ratio (``cell_data["layer_scale"]``,
         module docstring).
+    fair : bool
+        The layer stands between faired surfaces (:func:`resolve_layer`'s ``fair``).
     """
 
     replaced: int
@@ -105,6 +108,7 @@ class LayerReport:
     pinned_nodes: int
     mean_thickness_m: float = float("nan")
     anatomical: bool = False
+    fair: bool = False
 
     def as_dict(self) -> dict:
         """Plain-Python fields (JSON)."""
@@ -203,6 +207,46 @@ def _offsets(nodes: np.ndarray, faces: np.ndarray, col: np.ndarray, n_col: int, 
     return v, float(misfit)
 
 
+def _faired_offsets(nodes, faces, col, base, t: float, rows: int, spread: int = 2,
+                    iterations: int = 30):  # fmt: skip
+    """Columns t long along the surface's smoothed normals, their tops faired (``fair=True``).
+
+    The normal of a column is the area-weighted mean of its faces' normals, then
+    ``spread`` times the mean over itself and its neighbours (the faces' edges), so that
+    neighbouring columns stay nearly parallel. The tops x_a + t n_a are faired by Taubin's
+    filter (:func:`~headimpact.geometry._smooth.taubin`), each column keeping its normal
+    (only the filter's normal part is taken: a tilt would shear the thin rows). On a smooth
+    surface the layer is then the parallel surface at t: on the smoothed 6 mm sphere its
+    tops lie within 0.4 mm of r = b where the least-squares offsets of the faces' planes
+    (:func:`_offsets`, exact on a staircase) spread over 79.4–81.7 mm, as their tangential
+    part is ill-conditioned where neighbouring faces are nearly coplanar. A column whose
+    rows would fall below the quality floor (a fold of the faired surface) takes the
+    direction of those offsets instead. Returns (v, largest |v·n_f − t| / t).
+    """
+    n, area = _face_normals(nodes, faces)
+    N = np.zeros((len(base), 3))
+    for c in range(4):
+        np.add.at(N, col[:, c], area[:, None] * n)
+    edges = quad_edges(col)
+    for _ in range(spread):
+        s = N.copy()
+        np.add.at(s, edges[:, 0], N[edges[:, 1]])
+        np.add.at(s, edges[:, 1], N[edges[:, 0]])
+        N = s
+    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+    x = nodes[base]
+    top = taubin(x + t * N, edges, np.ones(len(base), bool), iterations) if iterations else x + t * N
+    v = N * np.einsum("pi,pi->p", top - x, N)[:, None]  # along the normals: no tilt
+    bad = _scaled_jacobian(_rows(nodes, faces, col, base, v, rows)) < MIN_SCALED_JACOBIAN
+    fold = np.unique(col[bad.reshape(rows, -1).any(axis=0)])
+    if len(fold):
+        w = _offsets(nodes, faces, col, len(base), t)[0][fold]
+        v[fold] = w * (np.linalg.norm(v[fold], axis=1) / np.maximum(np.linalg.norm(w, axis=1),
+                                                                    1e-300))[:, None]  # fmt: skip
+    misfit = np.abs(np.einsum("fcj,fj->fc", v[col], n) - t).max() / t
+    return v, float(misfit)
+
+
 def _rows(nodes, faces, col, base, v, rows: int) -> np.ndarray:
     """Coordinates (f · rows, 8, 3) of the extruded elements, row by row."""
     level = [nodes[faces]] + [(nodes[base] + (k / rows) * v)[col] for k in range(1, rows + 1)]
@@ -251,7 +295,38 @@ def _plugs(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray) -> np.ndarray:
     return plug
 
 
-def _extrusion(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray, t: float, rows: int):
+def _spacing(mesh: HexMesh, layer: np.ndarray) -> float:
+    """The layer voxels' edge h (m): the cube root of their median corner volume."""
+    corner = mesh.nodes[mesh.elements[layer]]
+    return float(np.cbrt(np.median(np.abs(np.linalg.det(corner[:, [1, 3, 4]] - corner[:, [0]])))))
+
+
+def _faired_surface(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray) -> HexMesh:
+    """``mesh`` with the inner surface of ``layer`` faired (``fair=True``, step 1).
+
+    :func:`~headimpact.geometry._smooth.smooth_interfaces` on the interface between the
+    elements inside the layer and the layer: Taubin's filter, each region inside given its
+    volume back, no inner element's scaled corner Jacobian below the floor; nodes tied to
+    an outer element stay. The layer's own elements are rebuilt afterwards.
+    """
+    # The outer elements join the layer's class, so that a surface node the dura touches at
+    # an edge or a corner only (a staircase across a one-voxel layer; it moves with the brain
+    # once the layer is resolved, _untie) is faired too; an inner element that shares a face
+    # with an outer one (a tie, e.g. the foramen) is a class of its own, so its nodes stay.
+    tie = np.zeros(mesh.n_elements, bool)
+    _, owner_in = _surface(mesh, outer, ~layer & ~outer)
+    tie[owner_in] = True
+    classes = np.where(layer | outer, 1, np.where(tie, 2, 0))
+    nodes = smooth_interfaces(mesh.nodes, mesh.elements, classes, [(0, 1)], _spacing(mesh, layer),
+                              parts=mesh.region, min_quality=MIN_SCALED_JACOBIAN,
+                              guarded=~outer)  # fmt: skip
+    return HexMesh(nodes=nodes, elements=mesh.elements, region=mesh.region,
+                   skull_nodes=mesh.skull_nodes, voxel_size=None, cell_data=mesh.cell_data,
+                   image_to_head=mesh.image_to_head)  # fmt: skip
+
+
+def _extrusion(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray, t: float, rows: int,
+               fair: bool = False):  # fmt: skip
     """Faces, columns and offsets of the layer over the inner part and its plugs.
 
     The grooves and pits of the inner surface narrower than twice the layer are
@@ -265,8 +340,7 @@ def _extrusion(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray, t: float, ro
     given, layer = layer, layer.copy()
     if not layer.any():
         raise InputError("the layer shares no face with the elements inside it (it is empty)")
-    corner = mesh.nodes[mesh.elements[layer]]
-    h = float(np.cbrt(np.median(np.abs(np.linalg.det(corner[:, [1, 3, 4]] - corner[:, [0]])))))
+    h = _spacing(mesh, layer)
     if 2.0 * t >= h * (1.0 - 1e-9):
         layer &= ~_plugs(mesh, layer, outer)
     free: set = set()  # plug faces the layer cannot cover: they stay a free CSF surface
@@ -282,7 +356,10 @@ def _extrusion(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray, t: float, ro
         if len(faces) == 0:
             raise InputError("the layer shares no face with the elements inside it")
         col, base = _columns(mesh, faces, donor, layer | outer)
-        v, misfit = _offsets(mesh.nodes, faces, col, len(base), float(t))
+        if fair:
+            v, misfit = _faired_offsets(mesh.nodes, faces, col, base, float(t), rows)
+        else:
+            v, misfit = _offsets(mesh.nodes, faces, col, len(base), float(t))
         v, bad = _fit(mesh.nodes, faces, col, base, v, rows)
         if not bad.any():
             return layer, faces, source, col, base, v, misfit
@@ -362,6 +439,7 @@ def resolve_layer(
     rows: int,
     outer: tuple[str, ...] = ("dura", "skull"),
     anatomical: bool = False,
+    fair: bool = False,
 ) -> tuple[HexMesh, LayerReport, np.ndarray]:
     """Replace the elements ``layer`` by ``rows`` extruded rows of ``thickness`` (module docstring).
 
@@ -382,6 +460,13 @@ def resolve_layer(
         were shortened) in ``cell_data["layer_scale"]`` (1 for every other element),
         so that the solver runs the layer at its anatomical thickness's compliance
         (module docstring). Default False: the layer as extruded.
+    fair : bool
+        Build the layer between faired surfaces: the inner surface faired first
+        (:func:`_faired_surface`), then columns ``thickness`` long along its smoothed
+        normals with their tops faired too (:func:`_faired_offsets`), so that the rigid
+        outer surface is smooth, not the offset of a staircase or of a faceted surface,
+        which a twist of the brain inside it would squeeze (``benchmarks/NOTES.md``, "The
+        sphere's extruded layer squeezes"). Default False: the offsets of the faces' planes.
 
     Returns
     -------
@@ -392,7 +477,10 @@ def resolve_layer(
     """
     given, rows = _validated(mesh, layer, thickness, rows)
     is_outer = np.isin(mesh.region, [REGION_ID[r] for r in outer]) & ~given
-    layer, faces, donor, local, surf, v, misfit = _extrusion(mesh, given, is_outer, thickness, rows)
+    if fair:
+        mesh = _faired_surface(mesh, given, is_outer)
+    layer, faces, donor, local, surf, v, misfit = _extrusion(mesh, given, is_outer, thickness, rows,
+                                                             bool(fair))  # fmt: skip
     inner = ~layer & ~is_outer
     n0 = mesh.n_nodes
     # node of column p at level k (1..rows): n0 + (k-1) * len(surf) + p
@@ -419,6 +507,6 @@ def resolve_layer(
     report = LayerReport(int(layer.sum()), int(given.sum() - layer.sum()), int(is_outer.sum()),
                          len(faces), len(new_el), float(thickness), rows, float(sj.min()),
                          misfit, pinned, float(thickness * np.sum(ratio * area) / np.sum(area)),
-                         bool(anatomical))  # fmt: skip
+                         bool(anatomical), bool(fair))  # fmt: skip
     index = np.where(keep, np.cumsum(keep) - 1, -1)
     return out, report, index

@@ -126,6 +126,35 @@ def interface_faces(elements: np.ndarray, side_a: np.ndarray, side_b: np.ndarray
     return np.concatenate([faces[i[a_first]], faces[j[b_first]]])
 
 
+def quad_edges(faces: np.ndarray) -> np.ndarray:
+    """The distinct edges (m, 2) of quadrilaterals ``faces`` (f, 4), each as (low, high)."""
+    edges = np.concatenate([faces[:, [k, (k + 1) % 4]] for k in range(4)])
+    return np.unique(np.sort(edges, axis=1), axis=0)
+
+
+def taubin(x: np.ndarray, edges: np.ndarray, free: np.ndarray, iterations: int = 30,
+           pass_band: float = 0.1) -> np.ndarray:  # fmt: skip
+    r"""Taubin's λ|μ low-pass filter of the points ``x`` over the graph ``edges``.
+
+    ``iterations`` pairs of :math:`x \leftarrow x + \lambda \Delta x`,
+    :math:`x \leftarrow x + \mu \Delta x` at the ``free`` points (Δ the umbrella operator,
+    the mean of the neighbours minus the point; λ = 0.5, 1/λ + 1/μ = k_PB = ``pass_band``;
+    Taubin 1995, doi:10.1145/218380.218473). Returns the filtered copy (n, 3).
+    """
+    lam = 0.5
+    mu = 1.0 / (pass_band - 1.0 / lam)
+    x = np.array(x, dtype=float)
+    deg = np.bincount(edges.ravel(), minlength=len(x)).astype(float)
+    for _ in range(iterations):
+        for w in (lam, mu):
+            s = np.zeros_like(x)
+            np.add.at(s, edges[:, 0], x[edges[:, 1]])
+            np.add.at(s, edges[:, 1], x[edges[:, 0]])
+            lap = s / np.maximum(deg, 1)[:, None] - x
+            x[free] += w * lap[free]
+    return x
+
+
 def smooth_interfaces(
     nodes: np.ndarray,
     elements: np.ndarray,
@@ -196,8 +225,6 @@ def smooth_interfaces(
         raise ParameterError("pass_band", pass_band, "0 < k_PB < 1", "Taubin's 0.1 is usual")
     nodes = np.asarray(nodes, dtype=float)
     classes = np.asarray(classes)
-    lam = 0.5
-    mu = 1.0 / (pass_band - 1.0 / lam)
     # the classes each node touches
     touched = {}
     for c in np.unique(classes):
@@ -218,17 +245,7 @@ def smooth_interfaces(
     move = np.zeros_like(nodes)
     for faces, _, free in groups:
         free &= count == 1
-        edges = np.concatenate([faces[:, [k, (k + 1) % 4]] for k in range(4)])
-        edges = np.unique(np.sort(edges, axis=1), axis=0)
-        x = nodes.copy()
-        deg = np.bincount(edges.ravel(), minlength=len(nodes)).astype(float)
-        for _ in range(iterations):
-            for w in (lam, mu):
-                s = np.zeros_like(x)
-                np.add.at(s, edges[:, 0], x[edges[:, 1]])
-                np.add.at(s, edges[:, 1], x[edges[:, 0]])
-                lap = s / np.maximum(deg, 1)[:, None] - x
-                x[free] += w * lap[free]
+        x = taubin(nodes, quad_edges(faces), free, iterations, pass_band)
         d = x - nodes
         size = np.linalg.norm(d, axis=1, keepdims=True)
         d *= np.minimum(1.0, max_move * spacing / np.maximum(size, 1e-300))

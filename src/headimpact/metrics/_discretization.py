@@ -82,7 +82,8 @@ class ErrorBar:
 
 #: What a mesh name's suffixes say (``voxels-tc-smooth``: as ``convergence.py --mesh``).
 _SUFFIX_WORDS = {"tc": "thickness-consistent membranes", "smooth": "smoothed interfaces",
-                 "anatomical": "at its anatomical thickness"}  # fmt: skip
+                 "anatomical": "at its anatomical thickness",
+                 "faired": "between faired surfaces"}  # fmt: skip
 
 
 def _mesh_words(mesh: str, rows: int) -> str:

@@ -108,6 +108,13 @@ SCHEMA: dict[str, dict[str, Key]] = {
             doc="resolved layer (rows > 0): rows thinned at tight folds run at 3 mm's "
             "compliance, or as extruded",
         ),
+        "csf_layer_shape": Key(
+            "str",
+            "offset",
+            ("offset", "faired"),
+            doc="resolved layer (rows > 0): rows offset from the brain's faces, or between "
+            "faired brain and skull surfaces",
+        ),
         "membrane_stiffness": Key(
             "str",
             "as-meshed",

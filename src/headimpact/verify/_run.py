@@ -42,7 +42,7 @@ __all__ = ["BODIES", "Body", "Comparison", "FEResult", "make_body", "run_fe", "c
 BODIES = {"shear-slab": "shear_slab.json", "torsion-sphere": "torsion_sphere.json"}
 
 #: How a resolved CSF layer is built (``make_body``'s ``csf_layer``).
-LAYERS = ("extruded", "radial")
+LAYERS = ("extruded", "radial", "faired")
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,12 +82,14 @@ def _materials(csf_bulk: float | None):
     return brain, csf
 
 
-def _resolved(mesh: HexMesh, rows: int, thickness: float, anatomical: bool = False) -> HexMesh:
+def _resolved(mesh: HexMesh, rows: int, thickness: float, anatomical: bool = False,
+              fair: bool = False) -> HexMesh:  # fmt: skip
     """``mesh`` with its CSF replaced by ``rows`` extruded rows of ``thickness`` (0: as it is)."""
     if not rows:
         return mesh
     csf = mesh.region == REGION_ID["csf"]
-    return resolve_layer(mesh, csf, thickness, rows, outer=("skull",), anatomical=anatomical)[0]
+    return resolve_layer(mesh, csf, thickness, rows, outer=("skull",), anatomical=anatomical,
+                         fair=fair)[0]  # fmt: skip
 
 
 def _slab(resolution: float, smooth: bool, lb, lc, rows: int = 0, anatomical: bool = False):
@@ -119,7 +121,7 @@ def _slab(resolution: float, smooth: bool, lb, lc, rows: int = 0, anatomical: bo
 
 
 def _sphere(resolution: float, smooth: bool, lb, lc, rows: int = 0, anatomical: bool = False,
-            radial: bool = False):  # fmt: skip
+            radial: bool = False, fair: bool = False):  # fmt: skip
     """Parameters, mesh, kinematics, sample and exact answer of the torsion sphere."""
     from headimpact.loading import single_axis
 
@@ -128,7 +130,7 @@ def _sphere(resolution: float, smooth: bool, lb, lc, rows: int = 0, anatomical: 
     if radial:
         mesh = radial_layer(mesh, p["brain_radius_m"], p["csf_thickness_m"], rows)
     else:
-        mesh = _resolved(mesh, rows, p["csf_thickness_m"], anatomical)
+        mesh = _resolved(mesh, rows, p["csf_thickness_m"], anatomical, fair)
     kin = single_axis("z", n_cycles=1, peak=p["peak_rad_s"], duration=p["pulse_s"])
 
     def exact(t_end):
@@ -177,13 +179,15 @@ def make_body(
         With ``csf_rows``: the rows of columns the extrusion shortened run at the full
         layer's compliance (``resolve_layer``'s ``anatomical``; the smoothed sphere's
         10 mm layer is extruded 4.1 mm thin in places at 6 mm voxels).
-    csf_layer : {"extruded", "radial"}
+    csf_layer : {"extruded", "radial", "faired"}
         With ``csf_rows``: how the rows are built. "extruded" (default): as on the head,
         offsets of the brain's surface (:func:`headimpact.geometry.resolve_layer`).
         "radial" (the smoothed sphere only): radial columns from the brain's surface to the
         skull's sphere r = b (:func:`~headimpact.verify._bodies.radial_layer`), the exact
         problem's concentric layer, so the run measures the layer's resolution without the
-        extrusion's geometry.
+        extrusion's geometry. "faired" (the sphere, plain or smoothed): the head's other
+        layer, ``resolve_layer(..., fair=True)``: the brain's surface faired, the columns
+        along its smoothed normals, their tops faired, no formula of the sphere used.
     """
     if name not in BODIES:
         raise ParameterError(
@@ -207,8 +211,15 @@ def make_body(
                              "sphere with smooth=True (--smooth) and csf_rows=N > 0 "
                              "(--csf-rows N), without csf_anatomical (its rows are never "
                              "shortened)")  # fmt: skip
+    if csf_layer == "faired" and not (name == "torsion-sphere" and csf_rows):
+        raise ParameterError("csf_layer", csf_layer, "'extruded' here",
+                             "the faired layer is built on the torsion sphere with "
+                             "csf_rows=N > 0 (--csf-rows N); the slab's flat rows need no "
+                             "fairing")  # fmt: skip
     if radial:
         build = partial(_sphere, radial=True)
+    elif csf_layer == "faired":
+        build = partial(_sphere, fair=True)
     p, mesh, kin, sample, exact = build(resolution, smooth, lb, lc, int(csf_rows),
                                         bool(csf_anatomical))  # fmt: skip
     p["csf_rows"] = int(csf_rows)

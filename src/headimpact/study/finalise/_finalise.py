@@ -67,18 +67,13 @@ def finalise(plan: StudyPlan, records: list, wall0: float, executor,
 def _error_bars(results: StudyResults) -> dict:
     """Each cycle-1 paper metric against the shipped convergence table (built-in head only)."""
     from headimpact.metrics import error_bars
+    from headimpact.study.plan import mesh_kind
 
     c = results.config
     rows = int(c["head"].get("csf_layer_rows", 0))
     if c["head"]["source"] == "phantom":
         return {}
-    mesh = "resolved" if rows else "voxels"
-    if rows and c["head"].get("csf_layer_thickness", "extruded") == "anatomical":
-        mesh += "-anatomical"
-    if c["head"].get("membrane_stiffness", "as-meshed") == "thickness-consistent":
-        mesh += "-tc"
-    if c["head"].get("smooth_interfaces", False):
-        mesh += "-smooth"
+    mesh = mesh_kind(c["head"])
     return error_bars(results.cycles, builtin=c["head"]["source"] == "builtin",
                       mesh=mesh, rows=rows,
                       element=c["solver"]["element"], resolution_mm=c["head"]["resolution_mm"],

@@ -126,6 +126,7 @@ def physics_config(config: dict) -> dict:
         out[section] = {k: v for k, v in out[section].items() if later.get(k, _NO_DEFAULT) != v}
     if not out["head"].get("csf_layer_rows"):  # a voxel CSF has no resolved layer to thin
         out["head"].pop("csf_layer_thickness", None)
+        out["head"].pop("csf_layer_shape", None)
     return out
 
 
@@ -147,6 +148,7 @@ _LATER_DEFAULTS = {
     "head": {
         "csf_layer_rows": 0,
         "csf_layer_thickness": "extruded",  # the default before 2026-12-24 (now anatomical)
+        "csf_layer_shape": "offset",
         "membrane_stiffness": "as-meshed",
         "smooth_interfaces": False,
     },  # fmt: skip
