@@ -235,7 +235,9 @@ def _faired_offsets(nodes, faces, col, base, t: float, rows: int, spread: int = 
         N = s
     N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
     x = nodes[base]
-    top = taubin(x + t * N, edges, np.ones(len(base), bool), iterations) if iterations else x + t * N
+    top = x + t * N
+    if iterations:
+        top = taubin(top, edges, np.ones(len(base), bool), iterations)
     v = N * np.einsum("pi,pi->p", top - x, N)[:, None]  # along the normals: no tilt
     bad = _scaled_jacobian(_rows(nodes, faces, col, base, v, rows)) < MIN_SCALED_JACOBIAN
     fold = np.unique(col[bad.reshape(rows, -1).any(axis=0)])
