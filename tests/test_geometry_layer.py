@@ -189,3 +189,39 @@ def test_a_shortened_column_records_its_thickness_ratio():
     extent = np.einsum("eci,ei->e", x[:, 4:] - x[:, :4], n) / 4
     np.testing.assert_allclose(extent / (0.004 / 2), extruded[: rep.faces], rtol=1e-9)
     np.testing.assert_array_equal(extruded.reshape(2, -1), np.tile(extruded[: rep.faces], (2, 1)))
+
+
+def test_the_faired_head_layer_keeps_quality_volumes_and_a_free_brain():
+    """8 mm head, 4 rows, csf_layer_shape = "faired": the layer's inner surface is faired
+    (every brain region's volume kept within 1 %), its columns stand along the smoothed
+    normals, every deformable element keeps a scaled Jacobian >= the floor, few layer voxels
+    stay voxels (measured 282 of 2108 at 6 mm, as the offset layer's 300), and no brain node
+    moves with the skull."""
+    from headimpact.geometry import build_head, hex_volumes
+    from headimpact.materials import head_variant, region_densities
+
+    dens = region_densities(head_variant("he"))
+    offset = build_head(resolution_mm=8.0, densities=dens, n_pairs=10, csf_rows=4)
+    head = build_head(resolution_mm=8.0, densities=dens, n_pairs=10, csf_rows=4,
+                      csf_layer_shape="faired")  # fmt: skip
+    layer, m = head.parameters["csf_layer"], head.mesh
+    assert layer["fair"] and not offset.parameters["csf_layer"]["fair"]
+    assert layer["kept"] < 0.2 * (layer["replaced"] + layer["kept"])
+    deformable = m.region != SKULL
+    assert _scaled_jacobian(m.nodes[m.elements[deformable]]).min() >= MIN_SCALED_JACOBIAN - 1e-9
+    brain = np.isin(m.region, [REGION_ID[r] for r in ("grey_matter", "white_matter")])
+    assert not m.skull_nodes[np.unique(m.elements[brain])].any()
+    for name in ("grey_matter", "white_matter"):
+        r = REGION_ID[name]
+        v_fair = hex_volumes(m.nodes, m.elements[m.region == r]).sum()
+        o = offset.mesh
+        v_off = hex_volumes(o.nodes, o.elements[o.region == r]).sum()
+        assert v_fair == pytest.approx(v_off, rel=0.01)
+    o = offset.mesh
+    brain_o = np.isin(o.region, [REGION_ID[r] for r in ("grey_matter", "white_matter")])
+    moved = np.linalg.norm(m.nodes[m.elements[brain]] - o.nodes[o.elements[brain_o]], axis=2)
+    assert moved.max() > 1e-3  # the brain's surface was faired (by up to 0.6 h)
+    for kw, word in (({"csf_layer_shape": "smooth"}, "csf_layer_shape"),
+                     ({"csf_layer_shape": "faired", "csf_rows": 0}, "csf_layer_shape")):
+        with pytest.raises(ParameterError, match=word):
+            build_head(resolution_mm=8.0, densities=dens, n_pairs=10, **{"csf_rows": 4, **kw})

@@ -232,3 +232,38 @@ def test_the_anatomical_default_keeps_voxel_checkpoints_and_refuses_extruded_one
     assert physics_config(new) != physics_config(old)
     assert physics_config(new)["head"]["csf_layer_thickness"] == "anatomical"
     assert "csf_layer_thickness" not in physics_config(old)["head"]
+
+
+def test_the_layer_shape_keeps_old_checkpoints_and_names_the_mesh():
+    """[head] csf_layer_shape came after checkpoints existed: at its default ("offset") it
+    hashes as before; "faired" is another mesh, and mesh_kind (the error table's and
+    benchmarks/convergence.py's name) says so, in the order the table uses."""
+    import copy
+
+    from headimpact.study.plan import mesh_kind, physics_config
+
+    config = load_config("tiny")
+    assert config["head"]["csf_layer_shape"] == "offset"
+    old = copy.deepcopy(config)
+    del old["head"]["csf_layer_shape"]
+    assert physics_config(config) == physics_config(old)
+    assert mesh_kind(config["head"]) == "voxels"
+    config["head"].update(csf_layer_rows=4, csf_layer_shape="faired", smooth_interfaces=True)
+    faired = physics_config(config)
+    assert faired["head"]["csf_layer_shape"] == "faired"
+    assert faired != physics_config({**config, "head": {**config["head"], "csf_layer_shape":
+                                                        "offset"}})  # fmt: skip
+    assert mesh_kind(config["head"]) == "resolved-anatomical-faired-smooth"
+    config["head"]["csf_layer_rows"] = 0  # no resolved layer: the shape says nothing
+    assert mesh_kind(config["head"]) == "voxels-smooth"
+
+
+def test_a_faired_layer_without_rows_is_refused_at_planning(tmp_path):
+    """csf_layer_shape = "faired" shapes a resolved layer; with csf_layer_rows = 0 there is
+    none, and the plan says so (and how to fix it) before any head is built."""
+    from headimpact.study.plan import plan_study
+
+    config = load_config("paper-single-axis")
+    config["head"].update(csf_layer_shape="faired", csf_layer_rows=0)
+    with pytest.raises(ConfigError, match="csf_layer_shape.*csf_layer_rows = N > 0"):
+        plan_study(config, tmp_path, resume=False, threads="auto", device="cpu")

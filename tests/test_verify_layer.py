@@ -138,6 +138,31 @@ def test_the_radial_layer_is_the_exact_problems_shell():
         make_body("torsion-sphere", 0.01, smooth=True, csf_rows=4, csf_layer="concentric")
 
 
+def test_the_faired_layer_finds_the_shell_without_the_spheres_formula():
+    """Smoothed sphere, 6 mm voxels, 8 rows: the head's faired layer (``resolve_layer(...,
+    fair=True)``: the brain's surface faired, columns along its smoothed normals, tops faired
+    along them) puts the skull within 0.5 mm of r = b (measured 79.96–80.37 mm), where the
+    offsets of the faces' planes (the extruded layer) spread over 72.6–81.5 mm. Run, it reads
+    0.982 × the exact peak, RMS 3.8 % (first 40 ms; benchmarks/NOTES.md)."""
+    from headimpact.geometry import REGION_ID, corner_quality, hex_volumes
+
+    faired = make_body("torsion-sphere", 0.006, smooth=True, csf_rows=8, csf_layer="faired")
+    assert faired.parameters["csf_layer"] == "faired"
+    m = faired.mesh
+    csf = m.region == REGION_ID["csf"]
+    top = np.zeros(m.n_nodes, bool)
+    top[m.elements[csf].ravel()] = True
+    r = np.linalg.norm(m.nodes[top & m.skull_nodes], axis=1)
+    assert r.min() > 0.0795 and r.max() < 0.0805
+    shell = 4 / 3 * np.pi * (0.08**3 - 0.07**3)
+    assert hex_volumes(m.nodes, m.elements[csf]).sum() == pytest.approx(shell, rel=0.02)
+    assert corner_quality(m.nodes, m.elements[m.region != REGION_ID["skull"]]).min() >= 0.2
+    with pytest.raises(ParameterError, match="csf_layer"):
+        make_body("shear-slab", 0.006, csf_rows=4, csf_layer="faired")
+    with pytest.raises(ParameterError, match="csf_layer"):
+        make_body("torsion-sphere", 0.006, csf_layer="faired")
+
+
 def test_the_radial_layer_keeps_the_sphere_at_rest_until_the_shear_front_arrives():
     """Sphere, 10 mm voxels, 4 rows, float32, first 5 ms: the exact brain is at rest (the
     CSF's shear wave needs 14 ms to cross 10 mm). The extruded layer's gap varies by 3 mm, so

@@ -44,6 +44,18 @@ skull carries no strain the brain sees, and a node of I that shared a node with
 them keeps moving with the skull. The rows are thin (t / rows), so the layer's
 dilatational wave sets the stable step; the study caps the layer's bulk modulus
 to keep the brain's step (``headimpact.study``, ``[head] csf_layer``).
+
+The offsets of step 2 are exact for a staircase, but the layer's rigid outer surface is
+then the staircase's offset, and on a smoothed (faceted) surface their tangential part is
+ill-conditioned: on the smoothed torsion sphere the skull of the extruded layer lies
+72.6–81.5 mm out at 6 mm voxels against b = 80 mm, and the twist must squeeze the nearly
+incompressible CSF in a gap of varying shape (1.24 × the exact peak, against 0.998 × with
+the exact problem's concentric layer; ``benchmarks/NOTES.md``). With ``fair=True`` the
+layer stands between faired surfaces instead: S is faired first (Taubin's filter, each
+region inside given its volume back, :func:`_faired_surface`), each column then runs t long
+along the smoothed normal of S, and the tops are faired along the columns
+(:func:`_faired_offsets`), so the outer surface is the smooth parallel surface at t
+(79.96–80.37 mm on that sphere).
 """
 
 from __future__ import annotations

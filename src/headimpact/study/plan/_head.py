@@ -62,6 +62,12 @@ def build_head_for(head: dict, densities: dict[str, float]) -> Head:
     ``densities`` (region -> kg/m³, :func:`head_densities`) place the origin of a
     segmented head at its centre of mass; the phantom is centred on its sphere.
     """
+    if head["csf_layer_shape"] != "offset" and not head["csf_layer_rows"]:
+        raise ConfigError(
+            f"invalid head.csf_layer_shape = {head['csf_layer_shape']!r}: it shapes a resolved "
+            "CSF layer; set head.csf_layer_rows = N > 0 (4-8 rows resolve its shear wave), or "
+            "leave the shape at 'offset'"
+        )
     if head["source"] == "phantom":
         from headimpact.geometry import sphere_phantom
 
@@ -102,7 +108,7 @@ def build_head_for(head: dict, densities: dict[str, float]) -> Head:
         n_pairs=max(head["gyral_sulcal_pairs"], 1),
         csf_rows=head["csf_layer_rows"],
         csf_anatomical=bool(head["csf_layer_rows"]) and head["csf_layer_thickness"] == "anatomical",
-        csf_layer_shape=head["csf_layer_shape"] if head["csf_layer_rows"] else "offset",
+        csf_layer_shape=head["csf_layer_shape"],
         smooth=head["smooth_interfaces"],
     )
     p = model.pairs
