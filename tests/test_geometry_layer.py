@@ -221,7 +221,9 @@ def test_the_faired_head_layer_keeps_quality_volumes_and_a_free_brain():
     brain_o = np.isin(o.region, [REGION_ID[r] for r in ("grey_matter", "white_matter")])
     moved = np.linalg.norm(m.nodes[m.elements[brain]] - o.nodes[o.elements[brain_o]], axis=2)
     assert moved.max() > 1e-3  # the brain's surface was faired (by up to 0.6 h)
-    for kw, word in (({"csf_layer_shape": "smooth"}, "csf_layer_shape"),
-                     ({"csf_layer_shape": "faired", "csf_rows": 0}, "csf_layer_shape")):
+    for kw, word in (
+        ({"csf_layer_shape": "smooth"}, "csf_layer_shape"),
+        ({"csf_layer_shape": "faired", "csf_rows": 0}, "csf_layer_shape"),
+    ):
         with pytest.raises(ParameterError, match=word):
             build_head(resolution_mm=8.0, densities=dens, n_pairs=10, **{"csf_rows": 4, **kw})
