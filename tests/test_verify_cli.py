@@ -36,6 +36,8 @@ def test_verify_shear_slab_writes_json_and_png(tmp_path, capsys):
     assert record["resolution_mm"] == 15 and record["elements"] == 29 * 8 * 3
     assert record["element"] == "c3d8r"
     assert record["dt_s"] > 0 and record["wall_time_s"] > 0 and record["headimpact_version"]
+    # the revision is the one the run started from (run_fe records it before it steps)
+    assert "git_revision" in record
     assert "shear-slab at 15 mm" in capsys.readouterr().out
 
 

@@ -64,9 +64,9 @@ def write_verification(out_dir, body, fe, comparison, resolution: float, **extra
         "summary": comparison.summary,
         "resolution_m": float(resolution),
         "resolution_mm": float(resolution) * 1e3,
+        **_provenance(),  # fe.info's revision, taken when the run started, wins
         **fe.info,
         **extra,
-        **_provenance(),
     }
     path.write_text(json.dumps(record, indent=1))
     plot_verification(comparison, path.with_suffix(".png"), title=_title(body, resolution, extra))
@@ -74,8 +74,11 @@ def write_verification(out_dir, body, fe, comparison, resolution: float, **extra
 
 
 def _title(body, resolution, extra):
+    """The figure's title: the body, its voxels and how its CSF is meshed."""
     kind = " smoothed" if extra.get("smooth") else ""
-    return f"{body.name}: {resolution * 1e3:g} mm{kind} voxels vs exact (small strain)"
+    layer = body.parameters.get("csf_layer", "voxels")
+    csf = "" if layer == "voxels" else f", CSF in {body.parameters['csf_rows']} {layer} rows"
+    return f"{body.name}: {resolution * 1e3:g} mm{kind} voxels{csf} vs exact (small strain)"
 
 
 def plot_verification(comparison, path, title: str = "") -> Path:

@@ -297,7 +297,7 @@ def run_fe(
     -------
     FEResult
         ``time`` (n,), ``mps95`` (n,), ``info`` (elements, nodes, dt, steps, wall
-        time) and the final solver ``state``.
+        time, the version and git revision at the start) and the final solver ``state``.
     """
     from headimpact.solver import Solver
 
@@ -305,6 +305,9 @@ def run_fe(
         raise ParameterError("sample_interval", sample_interval, "0 < interval <= 5 ms")
     if not t_end >= sample_interval:
         raise ParameterError("t_end", t_end, f">= the sample interval {sample_interval} s")
+    from headimpact.verify._output import _provenance
+
+    code = _provenance()  # the code that runs, not what HEAD is when the run ends
     start = time.perf_counter()
     if solver is None:
         solver = Solver(
@@ -324,6 +327,7 @@ def run_fe(
         "steps": int(state.step),
         "precision": np.dtype(dtype).name,
         "wall_time_s": time.perf_counter() - start,
+        **code,
     }
     return FEResult(times, mps95, info, state)
 
