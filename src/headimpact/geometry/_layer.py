@@ -250,7 +250,13 @@ def _faired_offsets(nodes, faces, col, base, t: float, rows: int, spread: int = 
     top = x + t * N
     if iterations:
         top = taubin(top, edges, np.ones(len(base), bool), iterations)
-    v = N * np.einsum("pi,pi->p", top - x, N)[:, None]  # along the normals: no tilt
+    # along the normals (a tilt would shear the thin rows), each column t ± 20 % long: the
+    # filter's full normal move sets columns of the 8 mm head 0–2 t long, and that mesh
+    # diverges within 0.5 ms at its stable step (benchmarks/NOTES.md, "The faired layer")
+    length = np.clip(
+        np.einsum("pi,pi->p", top - x, N), (1 - TOP_FAIRING) * t, (1 + TOP_FAIRING) * t
+    )
+    v = N * length[:, None]
     bad = _scaled_jacobian(_rows(nodes, faces, col, base, v, rows)) < MIN_SCALED_JACOBIAN
     fold = np.unique(col[bad.reshape(rows, -1).any(axis=0)])
     if len(fold):
@@ -315,13 +321,22 @@ def _spacing(mesh: HexMesh, layer: np.ndarray) -> float:
     return float(np.cbrt(np.median(np.abs(np.linalg.det(corner[:, [1, 3, 4]] - corner[:, [0]])))))
 
 
+#: Largest change of a column's length by the fairing of the layer's tops, a fraction of t.
+TOP_FAIRING = 0.2
+#: Regions whose nodes the fairing of the layer's inner surface leaves in place: the
+#: membranes, one element thick and far stiffer than the brain, which a faired node would
+#: distort into the elements that set (and, distorted, break) the stable step.
+FAIR_KEEPS = ("falx", "tentorium")
+
+
 def _faired_surface(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray) -> HexMesh:
     """``mesh`` with the inner surface of ``layer`` faired (``fair=True``, step 1).
 
     :func:`~headimpact.geometry._smooth.smooth_interfaces` on the interface between the
     elements inside the layer and the layer: Taubin's filter, each region inside given its
     volume back, no inner element's scaled corner Jacobian below the floor; nodes tied to
-    an outer element stay. The layer's own elements are rebuilt afterwards.
+    an outer element stay, and so do those of the membranes (:data:`FAIR_KEEPS`). The
+    layer's own elements are rebuilt afterwards.
     """
     # The outer elements join the layer's class, so that a surface node the dura touches at
     # an edge or a corner only (a staircase across a one-voxel layer; it moves with the brain
@@ -330,6 +345,7 @@ def _faired_surface(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray) -> HexM
     tie = np.zeros(mesh.n_elements, bool)
     _, owner_in = _surface(mesh, outer, ~layer & ~outer)
     tie[owner_in] = True
+    tie |= np.isin(mesh.region, [REGION_ID[r] for r in FAIR_KEEPS])
     classes = np.where(layer | outer, 1, np.where(tie, 2, 0))
     nodes = smooth_interfaces(mesh.nodes, mesh.elements, classes, [(0, 1)], _spacing(mesh, layer),
                               parts=mesh.region, min_quality=MIN_SCALED_JACOBIAN,
