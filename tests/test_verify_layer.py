@@ -78,6 +78,29 @@ def test_study_on_the_head_with_a_resolved_csf_layer(tmp_path):
     assert "Discretization error" in report and "outside the table" in report
 
 
+def test_a_faired_layer_runs_on_the_head_at_its_own_step(tmp_path):
+    """10 mm built-in head, 4 faired rows, HE coronal, 3 ms, float32: the study completes at
+    its own stable step, with no refinement. The first faired layer (tops faired by the
+    filter's whole normal move, membrane nodes faired too) diverged at 0.5 ms here, at its
+    stable step: columns 0-2 t long. The provenance names the layer's shape."""
+    from headimpact.study import load_config, run_study
+
+    config = load_config("paper-single-axis")
+    config["head"].update(resolution_mm=10.0, gyral_sulcal_pairs=5, csf_layer_rows=4,
+                          csf_layer_shape="faired")  # fmt: skip
+    config["variants"]["names"] = ["he"]
+    config["loading"].update(axes=["coronal"], cycles=1, pulse_ms=2.0, rest_ms=1.0)
+    for key in ("vtu", "figures", "report"):
+        config["output"][key] = False
+    run_study(config, tmp_path / "study", progress=False)
+    summary = json.loads((tmp_path / "study" / "summary.json").read_text())
+    assert summary["provenance"]["csf_layer"]["fair"] is True
+    (run,) = summary["runs"]
+    assert run["refine"] == 0
+    assert np.isfinite(summary["histories"][0]["mps95"]).all()
+    assert max(summary["histories"][0]["mps95"]) > 1e-4  # the pulse strained the brain
+
+
 def test_a_thinned_layer_at_its_anatomical_thickness_is_the_full_layer(slab4):
     """Slab, brain at 6 mm, float32, 10 ms: the CSF extruded 3 mm thick with layer_scale 0.5
     (stiffness × 0.5, density × 2) is the 6 mm layer in one dimension — the same nodal masses
