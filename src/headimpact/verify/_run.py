@@ -305,7 +305,7 @@ def run_fe(
         raise ParameterError("sample_interval", sample_interval, "0 < interval <= 5 ms")
     if not t_end >= sample_interval:
         raise ParameterError("t_end", t_end, f">= the sample interval {sample_interval} s")
-    from headimpact.verify._output import _provenance
+    from headimpact.geometry._writers import _provenance
 
     code = _provenance()  # the code that runs, not what HEAD is when the run ends
     start = time.perf_counter()
