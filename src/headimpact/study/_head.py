@@ -22,7 +22,7 @@ import numpy as np
 from headimpact.errors import CheckpointError
 from headimpact.study._archive import load_checkpoint, save_checkpoint
 
-__all__ = ["HEAD_FILE", "Head", "read_head", "save_head", "load_head", "mesh_digest"]
+__all__ = ["HEAD_FILE", "Head", "read_head", "save_head", "load_head", "mesh_digest", "mesh_kind"]
 
 #: The cached head, relative to the study's output directory.
 HEAD_FILE = "head.npz"
@@ -124,3 +124,25 @@ def load_head(path: str | Path, digest: str):
         _LOADED.clear()  # one study's head at a time
         _LOADED[key] = Head(mesh, a["pairs"], header["info"])
     return _LOADED[key]
+
+
+def mesh_kind(head: dict) -> str:
+    """The convergence table's name of the mesh a ``[head]`` table builds.
+
+    "voxels" or "resolved" (``csf_layer_rows`` > 0), then "-anatomical" (its thinned rows
+    at the full layer's compliance), "-faired" (the layer between faired surfaces), "-tc"
+    (thickness-consistent membranes) and "-smooth" (faired interfaces), in that order:
+    the names of ``benchmarks/convergence.py --mesh`` and of the shipped error table.
+    Keys absent take the defaults they had before they existed.
+    """
+    rows = int(head.get("csf_layer_rows", 0))
+    kind = "resolved" if rows else "voxels"
+    if rows and head.get("csf_layer_thickness", "extruded") == "anatomical":
+        kind += "-anatomical"
+    if rows and head.get("csf_layer_shape", "offset") == "faired":
+        kind += "-faired"
+    if head.get("membrane_stiffness", "as-meshed") == "thickness-consistent":
+        kind += "-tc"
+    if head.get("smooth_interfaces", False):
+        kind += "-smooth"
+    return kind

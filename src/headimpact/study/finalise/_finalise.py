@@ -67,7 +67,7 @@ def finalise(plan: StudyPlan, records: list, wall0: float, executor,
 def _error_bars(results: StudyResults) -> dict:
     """Each cycle-1 paper metric against the shipped convergence table (built-in head only)."""
     from headimpact.metrics import error_bars
-    from headimpact.study.plan import mesh_kind
+    from headimpact.study._head import mesh_kind
 
     c = results.config
     rows = int(c["head"].get("csf_layer_rows", 0))

@@ -1,6 +1,6 @@
 """Plan a study: config → head, variants, loading cases and one resolved run spec per run."""
 
-from headimpact.study.plan._head import mesh_kind
+from headimpact.study._head import mesh_kind
 from headimpact.study.plan._inputs import measured_options
 from headimpact.study.plan._plan import git_revision, physics_config, plan_study
 from headimpact.study.plan._solver import BY_BUDGET, cap_by_budget, solver_options

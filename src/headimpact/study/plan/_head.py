@@ -10,29 +10,7 @@ from headimpact import __version__
 from headimpact.errors import ConfigError
 from headimpact.study._head import HEAD_FILE, Head, mesh_digest, read_head
 
-__all__ = ["build_head_for", "mesh_kind", "study_head"]
-
-
-def mesh_kind(head: dict) -> str:
-    """The convergence table's name of the mesh a ``[head]`` table builds.
-
-    "voxels" or "resolved" (``csf_layer_rows`` > 0), then "-anatomical" (its thinned rows
-    at the full layer's compliance), "-faired" (the layer between faired surfaces), "-tc"
-    (thickness-consistent membranes) and "-smooth" (faired interfaces), in that order:
-    the names of ``benchmarks/convergence.py --mesh`` and of the shipped error table.
-    Keys absent take the defaults they had before they existed.
-    """
-    rows = int(head.get("csf_layer_rows", 0))
-    kind = "resolved" if rows else "voxels"
-    if rows and head.get("csf_layer_thickness", "extruded") == "anatomical":
-        kind += "-anatomical"
-    if rows and head.get("csf_layer_shape", "offset") == "faired":
-        kind += "-faired"
-    if head.get("membrane_stiffness", "as-meshed") == "thickness-consistent":
-        kind += "-tc"
-    if head.get("smooth_interfaces", False):
-        kind += "-smooth"
-    return kind
+__all__ = ["build_head_for", "study_head"]
 
 
 def study_head(head_config: dict, out: Path, densities: dict[str, float]):
