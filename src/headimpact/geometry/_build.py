@@ -264,8 +264,8 @@ def build_head(
         With ``csf_rows``: "offset" (default), the rows offset from the brain's faces, so
         the rigid outer surface is the offset of a staircase; "faired", the layer between
         faired surfaces, the brain's faired and the skull's the parallel surface at
-        ``csf_mm``, faired as well (``resolve_layer``'s ``fair``), which a twist of the brain
-        does not squeeze.
+        ``csf_mm``, faired as well (``resolve_layer``'s ``fair``), so that a twist of the brain
+        squeezes the CSF less (on the torsion sphere: 0.98 × the exact peak against 1.33 ×).
     smooth : bool
         Fair the brain–CSF and CSF–dura staircases (before any ``csf_rows``, whose
         layer is then extruded from the smoothed brain surface): every region keeps

@@ -54,13 +54,14 @@ the exact problem's concentric layer; ``benchmarks/NOTES.md``). With ``fair=True
 layer stands between faired surfaces instead: S is faired first (Taubin's filter, each
 region inside given its volume back, :func:`_faired_surface`), each column then runs t long
 along the smoothed normal of S, and the tops are faired along the columns
-(:func:`_faired_offsets`), so the outer surface is the smooth parallel surface at t
-(79.96–80.37 mm on that sphere).
+(:func:`_faired_offsets`, each column's length changed by at most 20 %), so the outer surface
+is the parallel surface at t (79.96–80.37 mm on that sphere), as smooth as the quality floor
+and that cap let it be on a voxel head.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -73,6 +74,12 @@ __all__ = ["LayerReport", "resolve_layer", "shell_within", "MIN_SCALED_JACOBIAN"
 
 #: Floor of the extruded elements' scaled Jacobian (the smoothing's floor, ``_smooth.py``).
 MIN_SCALED_JACOBIAN = 0.2
+#: Largest change of a column's length by the fairing of the layer's tops, a fraction of t.
+TOP_FAIRING = 0.2
+#: Regions whose nodes the fairing of the layer's inner surface leaves in place: the
+#: membranes, one element thick and far stiffer than the brain, which a faired node would
+#: distort into the elements that set (and, distorted, break) the stable step.
+FAIR_KEEPS = ("falx", "tentorium")
 
 
 @dataclass(frozen=True)
@@ -227,7 +234,9 @@ def _faired_offsets(nodes, faces, col, base, t: float, rows: int, spread: int = 
     ``spread`` times the mean over itself and its neighbours (the faces' edges), so that
     neighbouring columns stay nearly parallel. The tops x_a + t n_a are faired by Taubin's
     filter (:func:`~headimpact.geometry._smooth.taubin`), each column keeping its normal
-    (only the filter's normal part is taken: a tilt would shear the thin rows). On a smooth
+    (only the filter's normal part is taken: a tilt would shear the thin rows) and changing
+    its length by at most :data:`TOP_FAIRING` × t (uncapped, the filter made the 8 mm head's
+    columns 0–2 t long, and that mesh diverged at its stable step). On a smooth
     surface the layer is then the parallel surface at t: on the smoothed 6 mm sphere its
     tops lie within 0.4 mm of r = b where the least-squares offsets of the faces' planes
     (:func:`_offsets`, exact on a staircase) spread over 79.4–81.7 mm, as their tangential
@@ -321,14 +330,6 @@ def _spacing(mesh: HexMesh, layer: np.ndarray) -> float:
     return float(np.cbrt(np.median(np.abs(np.linalg.det(corner[:, [1, 3, 4]] - corner[:, [0]])))))
 
 
-#: Largest change of a column's length by the fairing of the layer's tops, a fraction of t.
-TOP_FAIRING = 0.2
-#: Regions whose nodes the fairing of the layer's inner surface leaves in place: the
-#: membranes, one element thick and far stiffer than the brain, which a faired node would
-#: distort into the elements that set (and, distorted, break) the stable step.
-FAIR_KEEPS = ("falx", "tentorium")
-
-
 def _faired_surface(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray) -> HexMesh:
     """``mesh`` with the inner surface of ``layer`` faired (``fair=True``, step 1).
 
@@ -350,9 +351,7 @@ def _faired_surface(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray) -> HexM
     nodes = smooth_interfaces(mesh.nodes, mesh.elements, classes, [(0, 1)], _spacing(mesh, layer),
                               parts=mesh.region, min_quality=MIN_SCALED_JACOBIAN,
                               guarded=~outer)  # fmt: skip
-    return HexMesh(nodes=nodes, elements=mesh.elements, region=mesh.region,
-                   skull_nodes=mesh.skull_nodes, voxel_size=None, cell_data=mesh.cell_data,
-                   image_to_head=mesh.image_to_head)  # fmt: skip
+    return replace(mesh, nodes=nodes, voxel_size=None)
 
 
 def _extrusion(mesh: HexMesh, layer: np.ndarray, outer: np.ndarray, t: float, rows: int,
