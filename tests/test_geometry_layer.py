@@ -211,13 +211,12 @@ def test_the_faired_head_layer_keeps_quality_volumes_and_a_free_brain():
     assert _scaled_jacobian(m.nodes[m.elements[deformable]]).min() >= MIN_SCALED_JACOBIAN - 1e-9
     brain = np.isin(m.region, [REGION_ID[r] for r in ("grey_matter", "white_matter")])
     assert not m.skull_nodes[np.unique(m.elements[brain])].any()
+    o = offset.mesh
     for name in ("grey_matter", "white_matter"):
         r = REGION_ID[name]
         v_fair = hex_volumes(m.nodes, m.elements[m.region == r]).sum()
-        o = offset.mesh
         v_off = hex_volumes(o.nodes, o.elements[o.region == r]).sum()
         assert v_fair == pytest.approx(v_off, rel=0.01)
-    o = offset.mesh
     brain_o = np.isin(o.region, [REGION_ID[r] for r in ("grey_matter", "white_matter")])
     moved = np.linalg.norm(m.nodes[m.elements[brain]] - o.nodes[o.elements[brain_o]], axis=2)
     assert moved.max() > 1e-3  # the brain's surface was faired (by up to 0.6 h)

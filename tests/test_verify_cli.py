@@ -10,7 +10,16 @@ from headimpact.materials import load_preset
 from headimpact.verify import layer_from_material, shear_slab_exact, verify
 
 
-def test_verify_shear_slab_writes_json_and_png(tmp_path, capsys):
+def test_verify_shear_slab_writes_json_and_png(tmp_path, capsys, monkeypatch):
+    import headimpact.geometry._writers as writers
+
+    calls = []  # a revision that changes between calls: the run's start and the writing
+
+    def revision():
+        calls.append(1)
+        return {"headimpact_version": "test", "git_revision": f"call {len(calls)}"}
+
+    monkeypatch.setattr(writers, "_provenance", revision)
     out = tmp_path / "slab"
     args = ["verify", "shear-slab", "--resolution", "15", "--t-end", "8", "--sample", "2"]
     assert main([*args, "--out", str(out), "--quiet"]) == 0
@@ -36,8 +45,9 @@ def test_verify_shear_slab_writes_json_and_png(tmp_path, capsys):
     assert record["resolution_mm"] == 15 and record["elements"] == 29 * 8 * 3
     assert record["element"] == "c3d8r"
     assert record["dt_s"] > 0 and record["wall_time_s"] > 0 and record["headimpact_version"]
-    # the revision is the one the run started from (run_fe records it before it steps)
-    assert "git_revision" in record
+    # the revision is the one the run started from (run_fe records it before it steps),
+    # not the one when the JSON was written
+    assert len(calls) == 2 and record["git_revision"] == "call 1"
     assert "shear-slab at 15 mm" in capsys.readouterr().out
 
 
