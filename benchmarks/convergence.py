@@ -115,15 +115,25 @@ def _config(mesh: str, element: str, res: float, variant: str, axis: str, cap: b
 
 
 def cpu_model() -> str:
-    """``lscpu``'s model name (the speed numbers depend on it)."""
+    """``lscpu``'s model name, with its family, model and widest vector ISA.
+
+    The name alone can hide two CPUs: "AMD EPYC" was a Zen 1 with AVX2 on 2026-12-18 and a
+    family-26 (Zen 5) with AVX-512 on 2026-12-25, 2.5× apart on the minimal step.
+    """
     try:
         out = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
-        for line in out.splitlines():
-            if line.startswith("Model name"):
-                return line.split(":", 1)[1].strip()
     except (OSError, subprocess.CalledProcessError):
-        pass
-    return platform.processor() or "unknown"
+        return platform.processor() or "unknown"
+    field = dict(line.split(":", 1) for line in out.splitlines() if ":" in line)
+    field = {k.strip(): v.strip() for k, v in field.items()}
+    name = field.get("Model name", platform.processor() or "unknown")
+    flags = set(field.get("Flags", "").split())
+    isa = next((f for f in ("avx512f", "avx2", "sse4_2") if f in flags), None)
+    extra = [f"family {field['CPU family']}" if "CPU family" in field else None,
+             f"model {field['Model']}" if "Model" in field else None,
+             {"avx512f": "AVX-512", "avx2": "AVX2", "sse4_2": "SSE4.2"}.get(isa)]  # fmt: skip
+    extra = [e for e in extra if e]
+    return f"{name} ({', '.join(extra)})" if extra else name
 
 
 def _commit() -> str:
