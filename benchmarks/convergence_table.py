@@ -2,9 +2,9 @@
 
 Per (variant, axis, metric) the limit is a Richardson extrapolation from the
 three finest resolutions h1 > h2 > h3 of the reference mesh and element
-(``--reference``; by default the first of: the CSF resolved at its anatomical
-thickness, the extruded resolved CSF, the voxels, all with c3d8r, that has two
-rows of the case): where
+(``--reference``; by default the first of :data:`REFERENCES` that has three rows of
+every case, else two: the CSF layer between faired surfaces, the layer resolved at its
+anatomical thickness, the extruded resolved CSF, the voxels, all with c3d8r): where
 f1, f2, f3 are monotone, the observed order p solves
 
     (f1 - f2) / (f2 - f3) = (h1^p - h2^p) / (h2^p - h3^p)
@@ -70,24 +70,40 @@ def limit(h, f) -> dict:
             "from_mm": h3}  # fmt: skip
 
 
+#: The reference series in order of preference (c3d8r each): the CSF layer between faired
+#: surfaces (exact on the torsion spheres, benchmarks/NOTES.md, "The faired layer"), the
+#: layer extruded from the voxel faces at its anatomical thickness, the extruded rows as
+#: cut, the voxels. The limits come from the first with three resolutions of every case,
+#: else two (one reference for the whole table); a case it lacks takes the first series
+#: that has two of its rows.
+REFERENCES = (("resolved-anatomical-faired", "c3d8r"), ("resolved-anatomical", "c3d8r"),
+              ("resolved", "c3d8r"), ("voxels", "c3d8r"))  # fmt: skip
+
+
+def _reference(by: dict, cases: list) -> tuple[str, str] | None:
+    """The first of :data:`REFERENCES` with three resolutions of every case, else two."""
+    for need in (3, 2):
+        for mesh, element in REFERENCES:
+            if all(len(by.get((mesh, element, v, a), [])) >= need for v, a in cases):
+                return mesh, element
+    return None
+
+
 def limits(rows: list[dict], reference: tuple[str, str] | None = None) -> dict:
     """(variant, axis, metric) -> limit dict, from the reference (mesh, element)'s rows."""
     by = defaultdict(list)
     for r in rows:
         by[(r["mesh"], r["element"], r["variant"], r["axis"])].append(r)
+    cases = sorted({(r["variant"], r["axis"]) for r in rows})
     out = {}
-    for variant, axis in sorted({(r["variant"], r["axis"]) for r in rows}):
-        refs = (
-            [reference]
-            if reference
-            else [("resolved-anatomical", "c3d8r"), ("resolved", "c3d8r"), ("voxels", "c3d8r")]
-        )
-        for mesh, element in refs:
-            runs = by.get((mesh, element, variant, axis), [])
-            if len(runs) >= 2:
-                break
-        else:
+    for variant, axis in cases:
+        # one reference for every case where one series has them all, else case by case
+        refs = [reference] if reference else [_reference(by, cases)] + list(REFERENCES)
+        series = [by.get((*ref, variant, axis), []) for ref in refs if ref]
+        runs = next((r for r in series if len(r) >= 2), None)
+        if runs is None:
             continue
+        mesh, element = runs[0]["mesh"], runs[0]["element"]
         for m in METRICS:
             lim = limit([r["resolution_mm"] for r in runs], [r[m] for r in runs])
             out[(variant, axis, m)] = {**lim, "mesh": mesh, "element": element}
