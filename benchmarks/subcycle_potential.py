@@ -86,7 +86,10 @@ def main(argv=None) -> int:
     c = np.asarray(solver.model.arrays.rho_c_l)[:, 1]
     tau0 = h / c
     region = np.asarray(solver.model.region)
-    name = lambda i: REGION_NAME.get(int(region[i]), "?")  # noqa: E731
+
+    def name(i):
+        return REGION_NAME.get(int(region[i]), "?")
+
     rows = [{"t_ms": 0.0, "r_max": 1.0, "weighted": 1.0, "sets_step": name(np.argmin(tau0)),
              **potential(tau0)}]  # fmt: skip
     state, t0 = solver.init(), time.time()
