@@ -149,6 +149,56 @@ def test_the_stiffening_bound_covers_the_tangent_frequency_of_a_compressible_blo
         assert s.stiffening(state) >= _tangent_frequency_ratio(s, state), t
 
 
+def _layered_block(csf_bulk=200.0):
+    """Two 10 mm brain blocks joined by a 1 mm soft row (3 × 3 columns), its own step 2× the
+    brain's: the shape of a resolved CSF layer under the brain."""
+    import dataclasses
+
+    vol = np.full((3, 3, 4), REGION_ID["white_matter"], np.int32)
+    vol[:, :, 1] = REGION_ID["csf"]
+    mesh = voxels_to_mesh(vol, np.diag([0.01, 0.01, 0.01, 1.0]))
+    z = np.array([0.0, 0.010, 0.011, 0.021, 0.031])[np.round(mesh.nodes[:, 2] / 0.01).astype(int)]
+    mesh = dataclasses.replace(mesh, nodes=np.column_stack([mesh.nodes[:, :2], z]),
+                               voxel_size=None)  # fmt: skip
+    mats = {"white_matter": NeoHooke(mu=1.0e3, bulk=1.0e5, density=1000.0),
+            "csf": NeoHooke(mu=50.0, bulk=csf_bulk, density=1000.0)}  # fmt: skip
+    return mesh, mats
+
+
+def test_the_element_bound_of_one_element_is_its_frequency(dtype):
+    """max_e ω_e² over the assembled ω_max² (``element_bound_ratio``): exactly 1 for a mesh of
+    one element (its nodes carry its mass alone), above 1 for a mesh of many."""
+    one = Solver(block((1, 1, 1)), {"white_matter": SOFT}, dtype=dtype)
+    assert one.element_bound_ratio == pytest.approx(1.0, rel=100 * eps(dtype))
+    many = Solver(block((3, 3, 3)), {"white_matter": SOFT}, dtype=dtype)
+    assert many.element_bound_ratio > 1.5  # the assembled modes cannot breathe in every element
+    assert many.info()["element_bound_ratio"] == many.element_bound_ratio
+
+
+def test_a_sheared_soft_row_keeps_the_brains_step(dtype):
+    """The soft row sheared by γ = 3 stiffens by r ≈ 10 (its own bound, Element.stiffening),
+    but its ω_e² is a fifth of the brain's: the mesh's critical frequency barely moves
+    (1.001, from the tangent). The step's growth is the element-by-element bound
+    max_e r_e ω_e² / ω_max², ≈ 1.7 here, where max_e r_e alone (the rule before) gave 10.6
+    and a step 2.5× shorter."""
+    mesh, mats = _layered_block()
+    s = Solver(mesh, mats, dtype=dtype)
+    u0 = np.zeros_like(mesh.nodes)
+    u0[:, 0] = 3.0 * np.clip(mesh.nodes[:, 2] - 0.010, 0.0, 0.001)  # the row sheared, γ = 3
+    state = s.init(u0=u0)
+    growth = s.stiffening(state)
+    assert growth < 2.0  # the rule before: 10.6
+    assert growth <= s.element_bound_ratio * (1 + 1e-3)  # the brain's own bound, unstiffened
+    if dtype == "float64":  # central differences of the force need float64
+        assert growth >= _tangent_frequency_ratio(s, state)
+        # a stiffer row (its ω_e² near the brain's) sheared further: still covered
+        mesh, mats = _layered_block(csf_bulk=5000.0)
+        s = Solver(mesh, mats, dtype=dtype)
+        u0[:, 0] = 6.0 * np.clip(mesh.nodes[:, 2] - 0.010, 0.0, 0.001)
+        state = s.init(u0=u0)
+        assert s.stiffening(state) >= _tangent_frequency_ratio(s, state)
+
+
 def test_compressed_block_takes_smaller_steps_and_converges_in_energy():
     """A block released from 30 % compression: the step follows the stiffening, and the energy
     error of the variable-step scheme falls at second order with the safety factor."""

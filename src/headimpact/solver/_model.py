@@ -89,6 +89,7 @@ class Model:
     center: np.ndarray
     characteristic_length: np.ndarray  # per sorted element, m
     element: Element  # the formulation the step runs (a BlockedElement on a split mesh)
+    element_mass: np.ndarray  # per sorted element, kg (m_e / 8 of it at each corner node)
 
     @property
     def uniform(self) -> bool:
@@ -344,4 +345,5 @@ def build_model(
         center=center,
         characteristic_length=length,
         element=element,
+        element_mass=np.asarray(m_el, float),
     )

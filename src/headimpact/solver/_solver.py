@@ -37,6 +37,7 @@ from headimpact.solver._step import (
 from headimpact.solver._timestep import (
     DEFAULT_SAFETY,
     FIXED_STEP_SAFETY,
+    element_eigenvalues,
     max_eigenvalue,
     stable_step,
 )
@@ -244,6 +245,11 @@ class Solver:
         """Critical, stable and output-grid steps of the undeformed model (s)."""
         lam = max_eigenvalue(self.model.element, self.arrays, power_iterations)
         self.omega_max = math.sqrt(lam)
+        # each element's own ω_e² over the assembled ω_max² (≥ 1 where the estimates are exact)
+        lam_e = element_eigenvalues(self.model.element, self.arrays, self.model.element_mass)
+        self._element_bound = jnp.asarray(lam_e / lam, self.dtype)
+        #: max_e ω_e² / ω_max²: how far the element-by-element bound lies above the assembled
+        self.element_bound_ratio = float(np.max(lam_e) / lam)
         self.dt_critical = stable_step(lam, 1.0, b1)
         self.dt_stable = self.safety * self.dt_critical
         step = self.dt_stable if dt is None else float(dt)
@@ -263,8 +269,18 @@ class Solver:
             H = element_state(arr, u, u, 0.0)[1]
             return self.model.element.stiffening(arr.element, arr.B, H, arr.tension)
 
-        self._stiffening = jax.jit(lambda arr, u, v, ahead: jnp.max(ratios(arr, u + ahead * v)))
-        self._stiffest = jax.jit(lambda arr, u: jnp.argmax(ratios(arr, u)))
+        def growth(arr, bound, u):
+            # the smaller of two bounds on ω_max² of the deformed mesh over the undeformed
+            # one: every element stiffened like the stiffest (max_e r_e), and each element's
+            # own ω_e² times its r_e (the element eigenvalue inequality, max_e r_e ω_e²)
+            r = ratios(arr, u)
+            weighted = r * bound
+            uniform = jnp.max(r) <= jnp.max(weighted)
+            value = jnp.where(uniform, jnp.max(r), jnp.max(weighted))
+            return value, jnp.where(uniform, jnp.argmax(r), jnp.argmax(weighted))
+
+        self._stiffening = jax.jit(lambda arr, b, u, v, ahead: growth(arr, b, u + ahead * v)[0])
+        self._stiffest = jax.jit(lambda arr, b, u: growth(arr, b, u)[1])
         self._force = jax.jit(
             lambda arr, s: internal_force(self.physics, arr, s.u, s.v, s.material, s.dt)[0]
         )
@@ -351,10 +367,16 @@ class Solver:
         return state._replace(time=jnp.asarray(split_time(t, self.dtype)))
 
     def stiffening(self, state: SolverState, ahead: float = 0.0) -> float:
-        """Largest stiffening ratio of the elements of ``state`` (1 undeformed).
+        """How much the critical frequency² of ``state`` may exceed the undeformed mesh's (≥ 1).
 
-        Each element's own bound (:meth:`Element.stiffening`): its critical
-        frequency² grows by this factor when it is compressed or sheared. With
+        Each element's own ratio r_e (:meth:`Element.stiffening`): its critical
+        frequency² grows by this factor when it is compressed or sheared. The growth is the
+        smaller of two bounds: max_e r_e (every element stiffened like the stiffest), and
+        max_e r_e ω_e² / ω_max² with each element's own undeformed ω_e²
+        (:func:`~headimpact.solver._timestep.element_eigenvalues`) over the assembled one
+        (the element eigenvalue inequality). The second is the smaller where a soft
+        element stiffens: a sheared row of a resolved CSF layer, whose ω_e² is a small
+        part of the brain's, no longer shortens the brain's step. With
         ``ahead`` = τ (s) it is the ratio at the displacement extrapolated τ ahead,
         u + τ v: what the loop uses to bound a chunk's step by the stiffening at its
         end (:func:`~headimpact.solver._loop.run_chunks`).
@@ -363,13 +385,14 @@ class Solver:
 
     def _stiffening_of(self, u, v=None, ahead: float = 0.0) -> float:
         v = u if v is None else v
-        return float(self._stiffening(self.arrays, u, v, self.dtype.type(ahead)))
+        return float(self._stiffening(self.arrays, self._element_bound, u, v,
+                                     self.dtype.type(ahead)))  # fmt: skip
 
     def step_size(self, stiffening: float = 1.0) -> float:
         """Stable step in s for a state whose largest element stiffening ratio is ``stiffening``.
 
-        Adaptive: ``safety × dt_critical / √max(1, stiffening)`` (the assembled
-        critical frequency scales at most like the stiffest element's); fixed: :attr:`dt`.
+        Adaptive: ``safety × dt_critical / √max(1, stiffening)`` (``stiffening`` the growth
+        bound of :meth:`stiffening`); fixed: :attr:`dt`.
         """
         if not self.adaptive:
             return self.dt
@@ -391,6 +414,7 @@ class Solver:
             "adaptive_step": self.adaptive,
             "safety": self.safety,
             "omega_max": self.omega_max,
+            "element_bound_ratio": self.element_bound_ratio,
             "dt_over_h_c_min": self.dt / float(np.min(h / c)),
             "steps_per_output": self.steps_per_output,
             "n_elements": self.n_elements,
@@ -654,7 +678,7 @@ class Solver:
 
     def stiffest_element(self, state: SolverState) -> tuple[int, str]:
         """The element (original index) whose stiffening ratio sets the step, and its region."""
-        k = int(self._stiffest(self.arrays, state.u))
+        k = int(self._stiffest(self.arrays, self._element_bound, state.u))
         return int(self.model.order[k]), REGION_NAME.get(int(self.model.region[k]), "?")
 
     def worst_element(self, state: SolverState) -> tuple[int, str]:

@@ -10,10 +10,13 @@ import numpy as np
 
 from headimpact.solver import _kernel as k
 
-__all__ = ["DEFAULT_SAFETY", "FIXED_STEP_SAFETY", "max_eigenvalue", "stable_step"]
+__all__ = ["DEFAULT_SAFETY", "FIXED_STEP_SAFETY", "element_eigenvalues", "max_eigenvalue",
+           "stable_step"]  # fmt: skip
 
 #: Default safety factor on the critical step of the current state (adaptive step:
-#: the reference estimate divided by √(largest element stiffening ratio), re-evaluated
+#: the reference estimate divided by √(the growth bound of ``Solver.stiffening``: the
+#: largest element stiffening ratio, or each element's own frequency² times its ratio
+#: where that is smaller), re-evaluated
 #: every output interval, and where the ratio is ≥ 10 also at the displacement
 #: extrapolated to the chunk's end; :func:`headimpact.solver._kernel.stiffening`,
 #: ``_loop._bounded_end``). It covers the Lanczos estimate's approach from below and
@@ -79,6 +82,42 @@ def max_eigenvalue(element, arr, iterations: int = 100, seed: int = 0) -> float:
         n = int(np.argmax(be[:-1] <= 0)) + 1
     T = np.diag(al[:n]) + np.diag(be[: n - 1], 1) + np.diag(be[: n - 1], -1)
     return float(np.linalg.eigvalsh(T)[-1])
+
+
+def element_eigenvalues(element, arr, element_mass, iterations: int = 64, seed: int = 1):
+    r"""Each element's own largest eigenvalue :math:`\omega_e^2` of :math:`M_e^{-1}K_e`, (n_el,).
+
+    :math:`K_e` is the element's stiffness at u = 0 (:meth:`Element.stiffness`, its
+    stabilisation included, as :func:`max_eigenvalue` assembles it) and :math:`M_e` its own
+    lumped mass, ``element_mass``/8 (kg) at each corner: the part of the nodal masses it
+    contributes. By the element eigenvalue inequality (Irons & Treharne 1971; Hughes,
+    *The Finite Element Method*, 2000, §9.3) the assembled :math:`\omega_{max}^2` is at
+    most :math:`\max_e \omega_e^2`, in the undeformed mesh and, with each element's
+    stiffening ratio applied to its own :math:`\omega_e^2`, in a deformed one.
+
+    Power iteration on all elements at once (``iterations`` products), then the Rayleigh
+    quotient. It approaches each :math:`\omega_e^2` from below; a one-point element's
+    highest (dilatational) mode is well separated from the next (∝ K against ∝ μ), and the
+    tests compare the result with a dense eigensolver.
+    """
+    lame = arr.lame
+    m = jnp.asarray(np.asarray(element_mass) / 8.0, arr.volume.dtype)
+
+    def K(x):
+        return element.stiffness(arr.element, arr.B, arr.volume, x, lame[0], lame[1])
+
+    def normalised(x):
+        return x / jnp.sqrt(jnp.sum(x * x, axis=(0, 1)))
+
+    @jax.jit
+    def run(x):
+        x = jax.lax.fori_loop(0, iterations, lambda i, x: normalised(K(x)), normalised(x))
+        return jnp.sum(x * K(x), axis=(0, 1)) / m
+
+    rng = np.random.default_rng(seed)
+    n = arr.volume.shape[0]
+    x0 = jnp.asarray(rng.standard_normal((8, 3, n)), arr.volume.dtype)
+    return np.asarray(run(x0), float)
 
 
 def stable_step(lam_max: float, safety: float, b1: float) -> float:
