@@ -245,11 +245,7 @@ class Solver:
         """Critical, stable and output-grid steps of the undeformed model (s)."""
         lam = max_eigenvalue(self.model.element, self.arrays, power_iterations)
         self.omega_max = math.sqrt(lam)
-        # each element's own ω_e² over the assembled ω_max² (≥ 1 where the estimates are exact)
-        lam_e = element_eigenvalues(self.model.element, self.arrays, self.model.element_mass)
-        self._element_bound = jnp.asarray(lam_e / lam, self.dtype)
-        #: max_e ω_e² / ω_max²: how far the element-by-element bound lies above the assembled
-        self.element_bound_ratio = float(np.max(lam_e) / lam)
+        self._element_bound = None  # each element's ω_e² / ω_max², when first needed
         self.dt_critical = stable_step(lam, 1.0, b1)
         self.dt_stable = self.safety * self.dt_critical
         step = self.dt_stable if dt is None else float(dt)
@@ -269,18 +265,15 @@ class Solver:
             H = element_state(arr, u, u, 0.0)[1]
             return self.model.element.stiffening(arr.element, arr.B, H, arr.tension)
 
-        def growth(arr, bound, u):
-            # the smaller of two bounds on ω_max² of the deformed mesh over the undeformed
-            # one: every element stiffened like the stiffest (max_e r_e), and each element's
-            # own ω_e² times its r_e (the element eigenvalue inequality, max_e r_e ω_e²)
-            r = ratios(arr, u)
-            weighted = r * bound
-            uniform = jnp.max(r) <= jnp.max(weighted)
-            value = jnp.where(uniform, jnp.max(r), jnp.max(weighted))
-            return value, jnp.where(uniform, jnp.argmax(r), jnp.argmax(weighted))
+        def weighted(arr, bound, u):
+            # each element's own ω_e² (over ω_max²) times its r_e: max_e r_e ω_e² / ω_max²,
+            # the element eigenvalue inequality's bound on the deformed mesh's growth
+            return jnp.max(ratios(arr, u) * bound), jnp.argmax(ratios(arr, u) * bound)
 
-        self._stiffening = jax.jit(lambda arr, b, u, v, ahead: growth(arr, b, u + ahead * v)[0])
-        self._stiffest = jax.jit(lambda arr, b, u: growth(arr, b, u)[1])
+        self._max_ratio = jax.jit(lambda arr, u: (jnp.max(ratios(arr, u)),
+                                                  jnp.argmax(ratios(arr, u))))  # fmt: skip
+        self._weighted = jax.jit(weighted)
+
         self._force = jax.jit(
             lambda arr, s: internal_force(self.physics, arr, s.u, s.v, s.material, s.dt)[0]
         )
@@ -373,10 +366,11 @@ class Solver:
         frequency² grows by this factor when it is compressed or sheared. The growth is the
         smaller of two bounds: max_e r_e (every element stiffened like the stiffest), and
         max_e r_e ω_e² / ω_max² with each element's own undeformed ω_e²
-        (:func:`~headimpact.solver._timestep.element_eigenvalues`) over the assembled one
-        (the element eigenvalue inequality). The second is the smaller where a soft
-        element stiffens: a sheared row of a resolved CSF layer, whose ω_e² is a small
-        part of the brain's, no longer shortens the brain's step. With
+        (:attr:`element_bound`) over the assembled one
+        (the element eigenvalue inequality), evaluated once max_e r_e reaches 2. The second
+        is the smaller where a soft element stiffens: a sheared row of a resolved CSF
+        layer, whose ω_e² is a small part of the brain's, no longer shortens the brain's
+        step. With
         ``ahead`` = τ (s) it is the ratio at the displacement extrapolated τ ahead,
         u + τ v: what the loop uses to bound a chunk's step by the stiffening at its
         end (:func:`~headimpact.solver._loop.run_chunks`).
@@ -384,9 +378,38 @@ class Solver:
         return self._stiffening_of(state.u, state.v, ahead)
 
     def _stiffening_of(self, u, v=None, ahead: float = 0.0) -> float:
-        v = u if v is None else v
-        return float(self._stiffening(self.arrays, self._element_bound, u, v,
-                                     self.dtype.type(ahead)))  # fmt: skip
+        return self._growth(u if v is None else u + self.dtype.type(ahead) * v)[0]
+
+    #: Below this largest ratio the element-by-element bound is not evaluated: max_e r_e is
+    #: then the growth (the bound could shorten the step by at most √2 less). It keeps a
+    #: solver that never stiffens from compiling the element eigenvalues at all.
+    _WEIGHTED_FROM = 2.0
+
+    def _growth(self, u) -> tuple[float, int]:
+        """(growth bound of :meth:`stiffening`, the element in the solver's order that sets it)."""
+        r_max, k = (x.item() for x in self._max_ratio(self.arrays, u))
+        if r_max < self._WEIGHTED_FROM:
+            return float(r_max), int(k)
+        w, kw = (x.item() for x in self._weighted(self.arrays, self.element_bound, u))
+        return (float(w), int(kw)) if w < r_max else (float(r_max), int(k))
+
+    @property
+    def element_bound(self):
+        """Each element's own undeformed ω_e² over the assembled ω_max², (n_el,) (computed once).
+
+        ω_e² is the largest eigenvalue of the element's M_e⁻¹K_e with its own lumped mass
+        (:func:`~headimpact.solver._timestep.element_eigenvalues`); by the element eigenvalue
+        inequality max_e ω_e² ≥ ω_max², so the largest entry is ≥ 1 (up to the estimates).
+        """
+        if self._element_bound is None:
+            lam_e = element_eigenvalues(self.model.element, self.arrays, self.model.element_mass)
+            self._element_bound = jnp.asarray(lam_e / self.omega_max**2, self.dtype)
+        return self._element_bound
+
+    @property
+    def element_bound_ratio(self) -> float:
+        """max_e ω_e² / ω_max²: how far the element-by-element bound lies above the mesh's."""
+        return float(jnp.max(self.element_bound))
 
     def step_size(self, stiffening: float = 1.0) -> float:
         """Stable step in s for a state whose largest element stiffening ratio is ``stiffening``.
@@ -414,7 +437,10 @@ class Solver:
             "adaptive_step": self.adaptive,
             "safety": self.safety,
             "omega_max": self.omega_max,
-            "element_bound_ratio": self.element_bound_ratio,
+            # None until a state stiffened past _WEIGHTED_FROM (the bound was not needed)
+            "element_bound_ratio": None
+            if self._element_bound is None
+            else self.element_bound_ratio,
             "dt_over_h_c_min": self.dt / float(np.min(h / c)),
             "steps_per_output": self.steps_per_output,
             "n_elements": self.n_elements,
@@ -678,7 +704,7 @@ class Solver:
 
     def stiffest_element(self, state: SolverState) -> tuple[int, str]:
         """The element (original index) whose stiffening ratio sets the step, and its region."""
-        k = int(self._stiffest(self.arrays, self._element_bound, state.u))
+        k = self._growth(state.u)[1]
         return int(self.model.order[k]), REGION_NAME.get(int(self.model.region[k]), "?")
 
     def worst_element(self, state: SolverState) -> tuple[int, str]:
