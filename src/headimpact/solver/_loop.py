@@ -188,8 +188,9 @@ def _bounded_end(solver, state, t: float, t_to: float) -> tuple[float, float]:
     (the resolved 3 mm head under the sagittal pulse, 2–7.5 ms), more than the safety
     factor covers: a step fixed from the chunk's start let that run diverge.
 
-    Only where the deformation sets the step (r ≥ :data:`BOUNDED_FROM`, a step ≤ 0.32
-    of the undeformed one: the sheared thin rows of a resolved layer, where the safety
+    Only where the deformation sets the step (the largest element ratio max_e r_e ≥
+    :data:`BOUNDED_FROM`, :meth:`Solver.largest_ratio`: the sheared thin rows of a
+    resolved layer, where the safety
     factor alone let the run diverge) and for motion that does not turn within the
     chunk: the extrapolation is a straight line, and where the excess r − 1 would grow
     by more than :data:`EXCESS_GROWTH` over the chunk it is not believed. Otherwise the
@@ -202,7 +203,10 @@ def _bounded_end(solver, state, t: float, t_to: float) -> tuple[float, float]:
     Everything here depends only on the state, so a resumed run takes the same chunks.
     """
     now = solver.stiffening(state)
-    if now < BOUNDED_FROM:
+    # gated on the largest element ratio, not on the growth bound: where a soft element's
+    # own bound sets the step the growth can be 2-8 while that element's r_e grows by
+    # 1.3-1.9x a chunk (the faired 4 mm head, sagittal, diverged at 9.5 ms ungated)
+    if solver.largest_ratio(state) < BOUNDED_FROM:
         return t_to, now
     shortest = MIN_CHUNK_STEPS * solver.step_size(now)
     tau = t_to - t

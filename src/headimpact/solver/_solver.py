@@ -377,6 +377,14 @@ class Solver:
         """
         return self._stiffening_of(state.u, state.v, ahead)
 
+    def largest_ratio(self, state: SolverState) -> float:
+        """max_e r_e of ``state``: the largest element stiffening ratio (1 undeformed).
+
+        The step's growth bound (:meth:`stiffening`) is at most this; the loop bounds a
+        chunk by its extrapolated end where this is large (``_loop._bounded_end``).
+        """
+        return float(self._max_ratio(self.arrays, state.u)[0])
+
     def _stiffening_of(self, u, v=None, ahead: float = 0.0) -> float:
         return self._growth(u if v is None else u + self.dtype.type(ahead) * v)[0]
 
