@@ -101,7 +101,7 @@ def run_case(args):
     solver = Solver(head.mesh, head_variant(variant), seq, dtype="float32", **kw)
     if opt == "cap_bv":  # bulk viscosity with the uncapped materials' wave speeds
         plain = Solver(head.mesh, head_variant(variant), seq, dtype="float32")
-        solver.arrays = solver.arrays._replace(rho_c_l=plain.arrays.rho_c_l)
+        solver.arrays = solver.arrays._replace(rho_c=plain.arrays.rho_c)
     state = solver.init()
     build = time.perf_counter() - t0
     brain = np.isin(head.mesh.region, [REGION_ID[n] for n in BRAIN_BULK])

@@ -303,11 +303,11 @@ def main() -> None:
     solver = Solver(body.mesh, body.materials, body.kinematics, dtype=a.dtype,
                     output_interval=1e-3)  # fmt: skip
     if a.no_csf_bv:
-        rcl = np.asarray(solver.arrays.rho_c_l).copy()
+        rcl = np.asarray(solver.arrays.rho_c).copy()
         for g in solver.physics.groups:
             if "csf" in g.regions:
                 rcl[g.start : g.stop, 1] = 0.0  # no wave speed: no bulk viscosity
-        solver.arrays = solver.arrays._replace(rho_c_l=jnp.asarray(rcl))
+        solver.arrays = solver.arrays._replace(rho_c=jnp.asarray(rcl))
     if a.mode != "element":
         gap = _gap_data(solver) if a.mode == "gap" else None
         Probe(a.mode, a.local_bulk, solver, a.patch_mm * 1e-3, gap).install()

@@ -331,7 +331,8 @@ def _element_part(level: int, ph, arr, cu, cv, mat, dt):
     H, _, cof, J, L = _kinematics(arr, H, cv, dt)
     P, new = _group_stress(ph, _point_F(H), mat, dt)
     trL = L[0, 0] + L[1, 1] + L[2, 2]
-    sbv = k.bulk_viscous_stress(trL, arr.rho_c_l, *ph.bulk_viscosity)
+    length = k.bulk_viscous_length(cof, J, arr.metric)
+    sbv = k.bulk_viscous_stress(trL, arr.rho_c, length, *ph.bulk_viscosity)
     P, P_mean = jax.lax.optimization_barrier((P, sbv * cof))
     fc = el.forces(arr.element, arr.B, arr.volume, cu, P, P_mean, q)
     return fc, new, H, L, arr.volume * sbv * J * trL

@@ -83,7 +83,7 @@ def main(argv=None) -> int:
 
     ratios = jax.jit(ratios)
     h = np.asarray(solver.model.characteristic_length)
-    c = np.asarray(solver.model.arrays.rho_c_l)[:, 1]
+    c = np.asarray(solver.model.arrays.rho_c)[:, 1]
     tau0 = h / c
     region = np.asarray(solver.model.region)
 

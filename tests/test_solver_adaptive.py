@@ -334,3 +334,44 @@ def test_linear_acceleration_on_the_10mm_head_is_not_a_runaway():
     assert stored.max() > 1e-4  # the brain really is loaded
     W = np.abs(h["external_work"]).max()
     assert np.abs(stored + spent - h["external_work"]).max() < 2e-3 * W
+
+
+def _brick(sides):
+    """One free hexahedron of white matter with sides (a, b, t) in m."""
+    import dataclasses
+
+    mesh = block((1, 1, 1), h=1.0)
+    nodes = mesh.nodes * np.asarray(sides)
+    return dataclasses.replace(mesh, nodes=nodes, voxel_size=None)
+
+
+def _bulk_viscous_damping_ratio(sides, b1, dtype):
+    """ξ of one free element's dilatational mode (corners along B_a), from its energy:
+    the bulk-viscous dissipation over ∫ 2ω E dt across three periods."""
+    mesh = _brick(sides)
+    c = mesh.nodes.mean(axis=0)
+    u0 = 1e-4 * (mesh.nodes - c) * (min(sides) / np.asarray(sides)) ** 2  # ∝ B_a, H_tt = 1e-4
+    probe = Solver(mesh, {"white_matter": NeoHooke(mu=10.0, bulk=1.0e5, density=1000.0)},
+                   dtype=dtype, bulk_viscosity=(b1, 0.0))  # fmt: skip
+    omega = probe.omega_max
+    period = 2 * np.pi / omega
+    s = Solver(mesh, {"white_matter": NeoHooke(mu=10.0, bulk=1.0e5, density=1000.0)},
+               dtype=dtype, bulk_viscosity=(b1, 0.0), output_interval=period / 64)  # fmt: skip
+    state, h = s.advance(s.init(u0=u0), 3 * period)
+    energy = h["kinetic"] + h["internal"] + h["hourglass"]
+    spent = h["bulk_viscous"][-1] - h["bulk_viscous"][0]
+    return spent / (2 * omega * np.trapezoid(energy, h["time"]))
+
+
+def test_bulk_viscosity_damps_a_thin_element_like_a_cube(dtype):
+    """The linear bulk viscosity's damping ratio in an element's dilatational mode is √3 b₁
+    for a cube and for a plate 5× thinner than wide alike (its length is the element's current
+    characteristic length, √(3/2)/|F⁻ᵀB|). With V^{1/3} as the length, the plate's was
+    1.75× the cube's, the plate diverged at the solver's own step, and a thin, compressed CSF
+    row of the faired head reached ξ ≈ 2–7, which halved its damped stability limit below the
+    step (benchmarks/NOTES.md)."""
+    b1 = 0.06
+    cube = _bulk_viscous_damping_ratio((0.01, 0.01, 0.01), b1, dtype)
+    plate = _bulk_viscous_damping_ratio((0.01, 0.01, 0.002), b1, dtype)
+    assert cube == pytest.approx(np.sqrt(3) * b1, rel=0.05)
+    assert plate == pytest.approx(cube, rel=0.05)

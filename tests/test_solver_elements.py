@@ -164,14 +164,18 @@ def test_sri_keeps_a_mullins_memory_per_gauss_point():
     np.testing.assert_allclose(fields["wdev_max"], w_max.mean(axis=0), rtol=1e-12)
 
 
-def test_c3d8r_reproduces_the_pre_refactor_solver():
+def test_c3d8r_reproduces_its_reference_forces_and_run():
     """The element layer kept C3D8R: forces to a few ulps, a 4 ms run to the clock's rounding.
 
     ``tests/data/c3d8r_reference.npz`` was written by the solver before the element
     protocol (commit b72acab): a distorted 3×3×3 block's forces and a phantom run. On
     the machine that wrote it the forces agreed bit for bit; the step is compiled with
     FMA contraction allowed, so another CPU (AMD EPYC here, 5 of 192 values) differs
-    in the last bit: the check allows 8 ulps of the largest force.
+    in the last bit: the check allows 8 ulps of the largest force. Both were re-written on
+    2026-12-25 (session 16), when the bulk viscosity's length became each element's current
+    one (``_kernel.bulk_viscous_length``): the start's half-step-back velocity already
+    carries bulk viscosity, so the forces moved by 2.9e-3 of the largest, and the random
+    start's u after 50 steps by 2.7e-3 of its largest value.
     """
     ref = np.load(DATA / "c3d8r_reference.npz")
     vol = np.full((3, 3, 3), REGION_ID["white_matter"], dtype=np.int32)

@@ -14,6 +14,11 @@ now sort the sphere's tied radii stably (numpy's AVX-512 sort had ordered the ti
 differently, so the pairs differed between CPUs); there the code of the reference
 (faad904) and of this rewrite gave identical numbers to the last digit, and against the
 old reference every other entry was within 1e-9 (float64) and 2.4e-3 (float32).
+Re-written on 2026-12-25 (session 16, the same CPU): the bulk viscosity's length became
+the element's current one (``_kernel.bulk_viscous_length``) and the step's growth bound the
+element-by-element one. Against the previous reference the cycle metrics moved by at most
+1.1e-7 (float64) and 1.6e-4 (float32), the bulk-viscous energy by up to 1.9 % (float32),
+the steps not at all.
 On the CPU that wrote it (model name and vector ISA, ``cpu_model``) the numbers must
 agree to the last digit; another CPU contracts other multiply-adds (FMA), so there they
 must agree to a relative 1e-9 (float64) or 3e-3 (float32; two cycles of ringing grow

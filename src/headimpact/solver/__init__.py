@@ -30,15 +30,21 @@ Formulation
   stabilisation energy of whichever element runs.
 - Bulk viscosity (Abaqus): :math:`\sigma_{bv} = \rho L_e\dot\varepsilon_v
   (b_1 c_d + b_2^2 L_e \max(-\dot\varepsilon_v, 0))`, defaults b1 = 0.06, b2 = 1.2,
-  :math:`L_e = V^{1/3}`.
+  with the element's current characteristic length :math:`L_e = \sqrt{3/2}/|F^{-T}B|`
+  (h of an undeformed cube, about √3 × the thickness of a thin element, its current one
+  when it is sheared or compressed), so its damping ratio is √3 b₁ in every element's
+  dilatational mode (``_kernel.bulk_viscous_length``).
 - Lumped mass, central differences with a step that may change between steps.
   Critical step of the undeformed model from ``power_iterations`` (default 100)
   Lanczos steps on :math:`M^{-1}K` (K linearised at the reference state, the
   element's own stiffness and stabilisation),
   :math:`\Delta t_{crit} = (2/\omega_{max})(\sqrt{1+b_1^2}-b_1)`. The step is
   adaptive by default: every output interval it is
-  :math:`s\,\Delta t_{crit}/\sqrt{r}` with r the largest element stiffening ratio
-  (``Element.stiffening``) of the current state (where r ≥ 10, also of its
+  :math:`s\,\Delta t_{crit}/\sqrt{r}` with r the growth bound of the current state,
+  the smaller of :math:`\max_e r_e` (each element's stiffening ratio,
+  ``Element.stiffening``) and :math:`\max_e r_e\,\omega_e^2/\omega_{max}^2` (each
+  element's own undeformed frequency, the element eigenvalue inequality; sound with
+  the bulk viscosity's current length above, ``Solver.stiffening``) (where r ≥ 10, also of its
   displacement extrapolated to the interval's end, :math:`u + \tau v`, with a
   shorter chunk where r grows fast), and safety s =
   :data:`DEFAULT_SAFETY` = 0.8; ``adaptive=False`` (or a given ``dt``) fixes it

@@ -19,6 +19,7 @@ __all__ = [
     "log_strain_max",
     "stiffening",
     "strain_rate_max",
+    "bulk_viscous_length",
     "bulk_viscous_stress",
     "stress_forces",
     "linear_stress",
@@ -196,17 +197,46 @@ def strain_rate_max(L):
     )  # fmt: skip
 
 
-def bulk_viscous_stress(trL, rho_c_l, b1, b2):
+def bulk_viscous_length(cof, J, metric):
+    r"""Current characteristic length of each element for the bulk viscosity, m, (n_el,).
+
+    .. math:: L_e = \sqrt{3/2}\,/\,|g|,\qquad
+              |g|^2 = \sum_a |F^{-T} B_a|^2 = C^{-1} : M,\qquad M = \sum_a B_a \otimes B_a
+
+    with ``metric`` the six components (xx, yy, zz, xy, xz, yz) of the reference M
+    (1/m², (6, n_el)) and ``cof`` = J F^{-T}, so :math:`C^{-1} = \mathrm{cof}^T\mathrm{cof}/J^2`.
+    :math:`|g|` is the spatial gradient of the element's dilatational mode: L_e is the
+    side of a cube of the same |g|, so an undeformed cube has L_e = h = V^{1/3}, a thin
+    element about √3 times its thickness, and a sheared thin element its current one.
+    The linear bulk viscosity's damping ratio in the element's dilatational mode is then
+    √3 b₁ whatever its shape or deformation (a length fixed at V^{1/3} of the reference
+    made it grow as √r_e in a thin, sheared CSF row: ξ ≈ 1.5–6.8 at the pulse peak of the
+    faired 4 mm head, whose damped stability limit then set the step; ``benchmarks/NOTES.md``).
+    This is the current, updated-Lagrangian length of the explicit codes (Abaqus Analysis
+    User's Guide, "Bulk viscosity"; LS-DYNA Theory Manual, §18 "Artificial bulk viscosity").
+    """
+    m = metric
+    g2 = 0.0
+    for i, j, w, x in ((0, 0, 1.0, 0), (1, 1, 1.0, 1), (2, 2, 1.0, 2),
+                       (0, 1, 2.0, 3), (0, 2, 2.0, 4), (1, 2, 2.0, 5)):  # fmt: skip
+        cinv = cof[0, i] * cof[0, j] + cof[1, i] * cof[1, j] + cof[2, i] * cof[2, j]
+        g2 = g2 + w * cinv * m[x]
+    return jnp.sqrt(1.5 * J * J / g2)
+
+
+def bulk_viscous_stress(trL, rho_c, length, b1, b2):
     r"""Abaqus bulk-viscosity pressure term (Cauchy, isotropic) in Pa, (n_el,).
 
     .. math::
         \sigma_{bv} = \rho L_e \dot\varepsilon_v
             \left(b_1 c_d + b_2^2 L_e \max(-\dot\varepsilon_v, 0)\right)
 
-    with :math:`\dot\varepsilon_v = \operatorname{tr} L`; the quadratic term acts
-    in compression only (Abaqus Analysis User's Guide, "Bulk viscosity").
+    with :math:`\dot\varepsilon_v = \operatorname{tr} L`, ``rho_c`` (n_el, 2) each element's
+    density and wave speed and ``length`` its current L_e (:func:`bulk_viscous_length`);
+    the quadratic term acts in compression only (Abaqus Analysis User's Guide, "Bulk
+    viscosity").
     """
-    rho, c, length = rho_c_l[:, 0], rho_c_l[:, 1], rho_c_l[:, 2]
+    rho, c = rho_c[:, 0], rho_c[:, 1]
     return rho * length * trL * (b1 * c + b2 * b2 * length * jnp.maximum(-trL, 0.0))
 
 

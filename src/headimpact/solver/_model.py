@@ -63,7 +63,10 @@ class Arrays(NamedTuple):
     lame: Any  # (2, n_el) λ, μ of the material tangent at F = I, Pa (stable step)
     # (n_el,) share of the P-wave modulus that stiffens in tension (materials.tension_share)
     tension: Any
-    rho_c_l: Any  # (n_el, 3): density, wave speed, characteristic length (bulk viscosity)
+    rho_c: Any  # (n_el, 2): density, wave speed (bulk viscosity)
+    # (6, n_el) 1/m²: xx, yy, zz, xy, xz, yz of M = Σ_a B_a ⊗ B_a (the bulk viscosity's
+    # current length, _kernel.bulk_viscous_length)
+    metric: Any
     # (K, n_nodes) int32 flat indices a * 3 n_el + e into (8, 3, n_el) forces, pad 24 n_el
     incidence: Any
     mass: Any  # (n_nodes,) lumped mass kg (≥ tiny, so 1/m is finite)
@@ -230,6 +233,12 @@ def _layer_scale(mesh: HexMesh, order: np.ndarray) -> np.ndarray | None:
     return None if np.all(s == 1.0) else s
 
 
+def _metric(Bf: np.ndarray) -> np.ndarray:
+    """xx, yy, zz, xy, xz, yz of M = Σ_a B_a ⊗ B_a of each element, (6, n_el), 1/m²."""
+    M = np.einsum("nai,naj->ijn", Bf, Bf)
+    return np.stack([M[0, 0], M[1, 1], M[2, 2], M[0, 1], M[0, 2], M[1, 2]])
+
+
 def _element_arrays(element: Element, Xe: np.ndarray, Bf: np.ndarray, V: np.ndarray,
                     mats: list, gid: np.ndarray, f, n_uniform: int,
                     scale: np.ndarray | None = None):  # fmt: skip
@@ -265,7 +274,8 @@ def _element_arrays(element: Element, Xe: np.ndarray, Bf: np.ndarray, V: np.ndar
         "volume": V.astype(f),
         "lame": np.stack([bulk - 2.0 * mu / 3.0, mu]).astype(f),
         "tension": np.array([share[g] for g in gid]).astype(f),
-        "rho_c_l": np.stack([rho, c, length], axis=1).astype(f),
+        "rho_c": np.stack([rho, c], axis=1).astype(f),
+        "metric": _metric(Bf).astype(f),
     }
     return fields, length, rho * V
 

@@ -437,7 +437,7 @@ class Solver:
     def info(self) -> dict:
         """Step size, stability estimate, element, effective moduli and model sizes."""
         h = self.model.characteristic_length
-        c = np.asarray(self.model.arrays.rho_c_l)[:, 1]
+        c = np.asarray(self.model.arrays.rho_c)[:, 1]
         return {
             "dt": self.dt,
             "dt_stable": self.dt_stable,

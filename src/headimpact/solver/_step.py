@@ -227,7 +227,8 @@ def element_forces(ph: Physics, arr, cu, cv, mat_states, dt):
     if scale is not None:  # a layer's shortened rows at their anatomical stiffness (_model)
         P = P * scale
     trL = L[0, 0] + L[1, 1] + L[2, 2]
-    sbv = k.bulk_viscous_stress(trL, arr.rho_c_l, *ph.bulk_viscosity)
+    length = k.bulk_viscous_length(cof, J, arr.metric)
+    sbv = k.bulk_viscous_stress(trL, arr.rho_c, length, *ph.bulk_viscosity)
     # Materialise P once: otherwise XLA fuses the whole material evaluation into
     # each of the 8 corner-force loops and recomputes it (≈ 5× slower on CPU).
     P, P_mean = jax.lax.optimization_barrier((P, sbv * cof))
