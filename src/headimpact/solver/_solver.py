@@ -370,7 +370,11 @@ class Solver:
         (the element eigenvalue inequality), evaluated once max_e r_e reaches 2. The second
         is the smaller where a soft element stiffens: a sheared row of a resolved CSF
         layer, whose ω_e² is a small part of the brain's, no longer shortens the brain's
-        step. With
+        step. Both bound the undamped frequency; they hold for the damped step because the
+        bulk viscosity's damping ratio is √3 b₁ in every element's dilatational mode
+        (its current length, :func:`~headimpact.solver._kernel.bulk_viscous_length`; with
+        the reference V^{1/3} a compressed thin CSF row reached ξ ≈ 2–7, and the faired
+        4 mm head diverged under the second bound). With
         ``ahead`` = τ (s) it is the ratio at the displacement extrapolated τ ahead,
         u + τ v: what the loop uses to bound a chunk's step by the stiffening at its
         end (:func:`~headimpact.solver._loop.run_chunks`).
