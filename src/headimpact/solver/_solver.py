@@ -260,6 +260,7 @@ class Solver:
         self._chunk = jax.jit(self._run_chunk, compiler_options=compiler_options())
         self._steps = jax.jit(self._run_steps, compiler_options=compiler_options())
         self._fields = jax.jit(_strain_fields)
+        self._F = jax.jit(lambda arr, u, v, dt: element_state(arr, u, v, dt)[2])
 
         def ratios(arr, u):
             H = element_state(arr, u, u, 0.0)[1]
@@ -687,8 +688,7 @@ class Solver:
         Original element order, in the solve frame (skull frame by default, where
         the rigid head rotation is absent); NaN for rigid (skull) elements.
         """
-        _, _, F, *_ = element_state(self.arrays, state.u, state.v, state.dt)
-        F = np.moveaxis(np.asarray(F), 2, 0)
+        F = np.moveaxis(np.asarray(self._F(self.arrays, state.u, state.v, state.dt)), 2, 0)
         out = np.full((self.model.n_elements_total, 3, 3), np.nan, dtype=F.dtype)
         out[self.model.order] = F
         return out

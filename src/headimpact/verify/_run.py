@@ -3,8 +3,8 @@
 FE MPS per element is the current ½ ln λ_max(FFᵀ) of every element at each
 sample time (``Solver.cycle_fields(state)["mps"]``, computed from the
 solver's F; equal to :func:`headimpact.metrics.max_principal_strain` of
-``Solver.deformation_gradient`` to rounding, tested, and 20× cheaper than the
-un-jitted F). For the small strains here it equals the small-strain MPS of the
+``Solver.deformation_gradient`` to rounding, tested, and computed on the device
+without F's copy to the host). For the small strains here it equals the small-strain MPS of the
 exact solutions to O(γ²). MPS95 is its volume-weighted 95th percentile
 (:func:`headimpact.metrics.weighted_percentile`) over the body's brain
 elements: all of them for the sphere, those of the middle third of the slab's
