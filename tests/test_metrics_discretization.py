@@ -34,14 +34,14 @@ def test_a_run_in_the_table_gets_its_deviation_and_source():
     # coronal at 3 mm too): the voxel head, its brain tied to the dura through one CSF
     # voxel, reads far above it
     assert ref["limit_from"].startswith("resolved") and ref["deviation"] > 0.5
-    # the hint is the layer resolved at its anatomical thickness (the table has it for HE
+    # the hint is the reference layer, between faired surfaces (the table has it for HE
     # coronal at 6 mm)
-    resolved = _row("resolved-anatomical", "c3d8r", 6.0, "he", "coronal", "cmps95")
+    resolved = _row("resolved-anatomical-faired", "c3d8r", 6.0, "he", "coronal", "cmps95")
     assert entries["cmps95"]["resolved_deviation"] == pytest.approx(resolved["deviation"])
     # the resolved 6 mm head is far nearer the limit than the voxel head at the same
     # resolution
     assert abs(resolved["deviation"]) < ref["deviation"] / 2
-    assert 'csf_layer_thickness = "anatomical")' in entries["cmps95"]["text"]
+    assert 'csf_layer_shape = "faired")' in entries["cmps95"]["text"]
     text = entries["cmps95"]["text"]
     assert text.startswith("CMPS95 0.2612: at 6 mm c3d8r (voxel CSF), ")
     assert f"{100 * ref['deviation']:+.1f} % ± {100 * ref['bracket']:.1f} %" in text
@@ -142,6 +142,29 @@ def test_a_voxel_run_is_shown_the_anatomical_layer_first_where_the_table_has_it(
     own = next(e for e in error_bars(_cycles(), mesh="resolved-anatomical", rows=4, **kw)["entries"]
                if e["metric"] == "cmps95")  # fmt: skip
     assert own["deviation"] == -0.01 and own["resolved_deviation"] is None
+
+
+def test_a_voxel_run_is_shown_the_faired_layer_first_where_the_table_has_it(monkeypatch):
+    """The faired layer (the reference since 2026-12-25) before the offset anatomical one."""
+    import headimpact.metrics._discretization as d
+
+    rows = [_synthetic_row("voxels", "cmps95", 0.90),
+            _synthetic_row("resolved-anatomical", "cmps95", 0.05),
+            _synthetic_row("resolved-anatomical-faired", "cmps95", 0.02)]  # fmt: skip
+    monkeypatch.setattr(d, "discretization_table", lambda: {"meta": {"source": "s"}, "row": rows})
+    kw = dict(builtin=True, element="c3d8r", resolution_mm=4.0, loading=LOADING)
+    bar = next(e for e in error_bars(_cycles(), mesh="voxels", rows=0, **kw)["entries"]
+               if e["metric"] == "cmps95")  # fmt: skip
+    assert bar["resolved_deviation"] == 0.02
+    assert bar["text"].endswith(
+        "; with the CSF resolved between faired surfaces (csf_layer_rows = 4, "
+        'csf_layer_thickness = "anatomical", csf_layer_shape = "faired"): +2.0 % ± 5.0 %'
+    )
+    # a faired run reads its own row, named by its mesh
+    own = next(e for e in error_bars(_cycles(), mesh="resolved-anatomical-faired", rows=4,
+                                     **kw)["entries"] if e["metric"] == "cmps95")  # fmt: skip
+    assert own["deviation"] == 0.02 and own["resolved_deviation"] is None
+    assert "between faired surfaces" in own["text"]
 
 
 def _choice(found: bool) -> dict:

@@ -116,6 +116,9 @@ def _amount(row) -> str:
 
 #: The resolved layers a voxel run is shown beside, preferred first: table kind -> settings.
 _RESOLVED_ALTERNATIVES = (
+    ("resolved-anatomical-faired",
+     'the CSF resolved between faired surfaces (csf_layer_rows = 4, csf_layer_thickness = '
+     '"anatomical", csf_layer_shape = "faired")'),
     ("resolved-anatomical",
      'the CSF resolved at its anatomical thickness (csf_layer_rows = 4, '
      'csf_layer_thickness = "anatomical")'),
