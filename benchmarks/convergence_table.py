@@ -173,9 +173,12 @@ def mesh_choice(rows: list[dict], lim: dict) -> dict:
     of :data:`TOLERANCE` is within it *with the limit's own bracket added* (|deviation| +
     bracket ≤ tolerance): the finest row of a case whose limit is only bracketed is not
     taken as converged. Cost is element-steps summed over the cases (machine-independent).
-    Returns ``cheapest`` (or None), ``nearest`` (the smallest worst excess) and the study
-    default's worst metric, each as a dict with ``mesh``, ``element``, ``resolution_mm``,
-    ``worst`` (metric, deviation, bracket) and ``element_steps``.
+    Returns ``cheapest`` (or None); ``nearest``, the smallest worst |deviation| / tolerance
+    (the bracket not counted: a wide bracket of the limit says how sure the limit is, not
+    how far a mesh is from it); ``cheapest_<metric>``, the cheapest mesh that meets the
+    rule for that metric alone (or None); and the study default's worst metric. Each is a
+    dict with ``mesh``, ``element``, ``resolution_mm``, ``worst`` (metric, deviation,
+    bracket) and ``element_steps``.
     """
     cases = sorted({(v, a) for (v, a, m) in lim})
     by = defaultdict(dict)
@@ -185,22 +188,36 @@ def mesh_choice(rows: list[dict], lim: dict) -> dict:
     for key, got in by.items():
         if any(c not in got for c in cases):
             continue
-        worst, excess = None, -math.inf
+        # per metric: the worst case with the bracket (the rule) and without (the distance)
+        strict = {m: (-math.inf, None) for m in TOLERANCE}
+        plain = (-math.inf, None)
         for c in cases:
             for m, tol in TOLERANCE.items():
                 dev, br = _deviation(got[c], lim[(*c, m)], m)
-                e = (abs(dev) + br) / tol
-                if e > excess:
-                    excess, worst = e, {"variant": c[0], "axis": c[1], "metric": m,
-                                        "deviation": dev, "bracket": br}  # fmt: skip
+                w = {"variant": c[0], "axis": c[1], "metric": m, "deviation": dev, "bracket": br}
+                if (abs(dev) + br) / tol > strict[m][0]:
+                    strict[m] = ((abs(dev) + br) / tol, w)
+                if abs(dev) / tol > plain[0]:
+                    plain = (abs(dev) / tol, w)
+        excess, worst = max(strict.values(), key=lambda x: x[0])
         cost = sum(got[c]["elements"] * got[c]["steps"] for c in cases)
         scored.append({"mesh": key[0], "element": key[1], "resolution_mm": key[2],
-                       "worst": worst, "excess": excess, "element_steps": cost})  # fmt: skip
-    within = sorted((x for x in scored if x["excess"] <= 1.0), key=lambda x: x["element_steps"])
+                       "worst": worst, "excess": excess, "element_steps": cost,
+                       "distance": plain[0], "farthest": plain[1],
+                       "by_metric": strict})  # fmt: skip
+
+    def cheapest(ok):
+        return min((x for x in scored if ok(x)), key=lambda x: x["element_steps"], default=None)
+
+    nearest = min(scored, key=lambda x: x["distance"], default=None)
     default = [x for x in scored if (x["mesh"], x["element"], x["resolution_mm"]) == STUDY_DEFAULT]
-    return {"cheapest": within[0] if within else None,
-            "nearest": min(scored, key=lambda x: x["excess"]) if scored else None,
-            "default": default[0] if default else None}  # fmt: skip
+    out = {"cheapest": cheapest(lambda x: x["excess"] <= 1.0),
+           "nearest": nearest and {**nearest, "worst": nearest["farthest"]},
+           "default": default[0] if default else None}  # fmt: skip
+    for m in TOLERANCE:
+        x = cheapest(lambda x, m=m: x["by_metric"][m][0] <= 1.0)
+        out[f"cheapest_{m}"] = x and {**x, "worst": x["by_metric"][m][1]}
+    return out
 
 
 def _choice_toml(name: str, x: dict | None) -> list[str]:
@@ -260,7 +277,9 @@ def package_table(rows: list[dict], reference: tuple[str, str] | None = None) ->
         "# The default-mesh rule (issue #17 §3): CMPS95 and CMPSR95 within "
         f"{100 * TOLERANCE['cmps95']:g} %, CSDM15",
         f"# within {TOLERANCE['csdm15']:g} of the limit on every case, the limit's bracket "
-        "included; cheapest by element-steps.",
+        "included; cheapest by element-steps. nearest: the smallest worst",
+        "# |deviation| / tolerance (bracket not counted); cheapest_<metric>: the rule for that",
+        "# metric alone.",
         "[choice]",
         f"tolerance_cmps95 = {TOLERANCE['cmps95']:g}\ntolerance_cmpsr95 = "
         f"{TOLERANCE['cmpsr95']:g}\ntolerance_csdm15 = {TOLERANCE['csdm15']:g}",
@@ -269,6 +288,11 @@ def package_table(rows: list[dict], reference: tuple[str, str] | None = None) ->
         *_choice_toml("cheapest", choice["cheapest"]),
         *_choice_toml("nearest", choice["nearest"]),
         *_choice_toml("default", choice["default"]),
+        *(
+            line
+            for m in TOLERANCE
+            for line in _choice_toml(f"cheapest_{m}", choice[f"cheapest_{m}"])
+        ),
     ]
     for r in sorted(rows, key=lambda r: (r["mesh"], r["element"], r["resolution_mm"],
                                          r["variant"], r["axis"])):  # fmt: skip

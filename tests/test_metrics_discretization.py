@@ -171,9 +171,15 @@ def _choice(found: bool) -> dict:
     mesh = {"mesh": "resolved-anatomical", "element": "c3d8r", "resolution_mm": 6.0,
             "worst_variant": "he", "worst_axis": "coronal", "worst_metric": "cmpsr95",
             "worst_deviation": -0.084, "worst_bracket": 0.085, "worst_absolute": False}  # fmt: skip
-    default = {**mesh, "mesh": "voxels", "resolution_mm": 4.0, "worst_deviation": 2.13}
+    default = {**mesh, "mesh": "voxels", "resolution_mm": 4.0, "worst_deviation": 2.13,
+               "element_steps": 4000}  # fmt: skip
+    cmps = {"mesh": "resolved-anatomical-faired", "element": "c3d8r", "resolution_mm": 8.0,
+            "worst_variant": "mullins", "worst_axis": "coronal", "worst_metric": "cmps95",
+            "worst_deviation": 0.047, "worst_bracket": 0.003, "worst_absolute": False,
+            "element_steps": 1000}  # fmt: skip
     out = {"tolerance_cmps95": 0.05, "tolerance_cmpsr95": 0.05, "tolerance_csdm15": 0.03,
-           "found": found, "nearest": mesh, "default": default}  # fmt: skip
+           "found": found, "nearest": mesh, "default": default,
+           "cheapest_cmps95": cmps}  # fmt: skip
     if found:
         out["cheapest"] = mesh
     return out
@@ -202,6 +208,13 @@ def test_the_statement_says_which_mesh_is_within_the_rule_and_how_far_the_defaul
         assert "(furthest: CMPSR95 -8.4 % ± 8.5 %, he coronal)" in text
     assert ("The built-in studies' default mesh (4 mm c3d8r, voxel CSF) is furthest in "
             "CMPSR95 +213.0 % ± 8.5 %, he coronal.") in text  # fmt: skip
+    if not found:  # one metric alone: the cheapest mesh within the rule for it, or none
+        assert ("For one metric alone, the cheapest mesh within the rule is: CMPS95: 8 mm "
+                "c3d8r, CSF resolved in 4 rows, at its anatomical thickness, between faired "
+                "surfaces (furthest: CMPS95 +4.7 % ± 0.3 %, mullins coronal, 25 % of the "
+                "default's element-steps); CSDM15: none; CMPSR95: none.") in text  # fmt: skip
+    else:
+        assert "For one metric alone" not in text
     # a table without the rule (older) says nothing of it
     del table["choice"]
     assert "measured mesh" not in error_bars(_cycles(), mesh="voxels", rows=0, **kw)["statement"]
@@ -234,9 +247,23 @@ def test_the_shipped_choice_is_the_rule_applied_to_the_shipped_rows():
     complete = {k: v for k, v in by.items() if len(v) == 4 * len(tol)}
     within = [k for k, v in complete.items() if excess(v) <= 1.0]
     assert choice["found"] == bool(within)
-    nearest = min(complete, key=lambda k: excess(complete[k]))
+    # nearest: the smallest worst |deviation| / tolerance, the limit's bracket not counted
+    nearest = min(complete, key=lambda k: max(abs(r["deviation"]) / tol[r["metric"]]
+                                              for r in complete[k].values()))  # fmt: skip
     n = choice["nearest"]
     assert (n["mesh"], n["element"], n["resolution_mm"]) == nearest
+    # the cheapest mesh within the rule for one metric alone (element-steps from the rows'
+    # JSON files are not in the table: the candidates are compared by what the table keeps)
+    for m in tol:
+        ok = [k for k, v in complete.items()
+              if max(one(r) for r in v.values() if r["metric"] == m) <= 1.0]  # fmt: skip
+        x = choice.get(f"cheapest_{m}")
+        if not ok:
+            assert x is None, m
+            continue
+        assert x is not None and (x["mesh"], x["element"], x["resolution_mm"]) in ok, m
+        assert x["worst_metric"] == m
+        assert abs(x["worst_deviation"]) + x["worst_bracket"] <= tol[m] * (1 + 1e-9)
     d = choice["default"]
     rows = complete[(d["mesh"], d["element"], d["resolution_mm"])]
     worst = max(

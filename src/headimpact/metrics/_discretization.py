@@ -182,7 +182,30 @@ def _choice_sentence(choice: dict | None) -> str:
     if "default" in choice:
         text += (f" The built-in studies' default mesh ({_mesh_name(choice['default'])}) is "
                  f"furthest in {_worst(choice['default'])}.")  # fmt: skip
+    text += _one_metric_sentence(choice)
     return text
+
+
+def _one_metric_sentence(choice: dict) -> str:
+    """Which mesh meets the rule for one metric alone (``choice.cheapest_<metric>``)."""
+    if choice["found"]:
+        return ""
+    parts = []
+    for metric, name in PAPER_METRICS.values():
+        if f"tolerance_{metric}" not in choice:
+            continue
+        x = choice.get(f"cheapest_{metric}")
+        if x is None:
+            parts.append(f"{name}: none")
+            continue
+        cost = ""
+        if "default" in choice and choice["default"]["element_steps"] > 0:
+            share = x["element_steps"] / choice["default"]["element_steps"]
+            cost = f", {100 * share:.0f} % of the default's element-steps"
+        parts.append(f"{name}: {_mesh_name(x)} (furthest: {_worst(x)}{cost})")
+    if not parts:
+        return ""
+    return " For one metric alone, the cheapest mesh within the rule is: " + "; ".join(parts) + "."
 
 
 def error_bars(cycles: list[dict], *, builtin: bool, mesh: str, rows: int, element: str,
