@@ -98,6 +98,14 @@ def test_stiffening_ahead_is_that_of_the_extrapolated_displacement(dtype):
     assert ahead == pytest.approx(moved, rel=10 * eps(dtype))
     assert ahead > 1.2 * s.stiffening(state)  # the extrapolated state is the stiffer one
     assert s.stiffening(state, ahead=0.0) == s.stiffening(state)
+    # one pass serves stiffening and largest_ratio of a state (the loop asks both at each
+    # chunk's start), and the answer follows the state asked, not the last one
+    rest = s.init()
+    assert s.largest_ratio(rest) == pytest.approx(1.0, rel=1e-3)
+    r_now = s.largest_ratio(state)
+    assert r_now > 1.01 and s.stiffening(state) <= r_now  # 1.023 here
+    assert s.largest_ratio(rest) == pytest.approx(1.0, rel=1e-3)
+    assert s.largest_ratio(state) == r_now
 
 
 def _tangent_frequency_ratio(solver, state, iterations=30):

@@ -246,6 +246,7 @@ class Solver:
         lam = max_eigenvalue(self.model.element, self.arrays, power_iterations)
         self.omega_max = math.sqrt(lam)
         self._element_bound = None  # each element's ω_e² / ω_max², when first needed
+        self._largest_memo = None  # (u, (max_e r_e, element)) of the last state asked
         self.dt_critical = stable_step(lam, 1.0, b1)
         self.dt_stable = self.safety * self.dt_critical
         step = self.dt_stable if dt is None else float(dt)
@@ -388,10 +389,27 @@ class Solver:
         The step's growth bound (:meth:`stiffening`) is at most this; the loop bounds a
         chunk by its extrapolated end where this is large (``_loop._bounded_end``).
         """
-        return float(self._max_ratio(self.arrays, state.u)[0])
+        return float(self._largest(state.u)[0])
+
+    def _largest(self, u) -> tuple[float, int]:
+        """(max_e r_e, its element in the solver's order) of the displacement ``u``.
+
+        The last answer is kept with its array: the loop asks :meth:`stiffening` and
+        :meth:`largest_ratio` of the same state at every chunk's start (one pass over the
+        elements instead of two; a JAX array is immutable, so the same object has the
+        same values).
+        """
+        memo = self._largest_memo
+        if memo is not None and memo[0] is u:
+            return memo[1]
+        r_max, k = (x.item() for x in self._max_ratio(self.arrays, u))
+        self._largest_memo = (u, (float(r_max), int(k)))
+        return self._largest_memo[1]
 
     def _stiffening_of(self, u, v=None, ahead: float = 0.0) -> float:
-        return self._growth(u if v is None else u + self.dtype.type(ahead) * v)[0]
+        if v is not None and ahead != 0.0:
+            u = u + self.dtype.type(ahead) * v
+        return self._growth(u)[0]
 
     #: Below this largest ratio the element-by-element bound is not evaluated: max_e r_e is
     #: then the growth (the bound could shorten the step by at most √2 less). It keeps a
@@ -400,7 +418,7 @@ class Solver:
 
     def _growth(self, u) -> tuple[float, int]:
         """(growth bound of :meth:`stiffening`, the element in the solver's order that sets it)."""
-        r_max, k = (x.item() for x in self._max_ratio(self.arrays, u))
+        r_max, k = self._largest(u)
         if r_max < self._WEIGHTED_FROM:
             return float(r_max), int(k)
         w, kw = (x.item() for x in self._weighted(self.arrays, self.element_bound, u))
