@@ -277,9 +277,9 @@ def package_table(rows: list[dict], reference: tuple[str, str] | None = None) ->
         "# The default-mesh rule (issue #17 §3): CMPS95 and CMPSR95 within "
         f"{100 * TOLERANCE['cmps95']:g} %, CSDM15",
         f"# within {TOLERANCE['csdm15']:g} of the limit on every case, the limit's bracket "
-        "included; cheapest by element-steps. nearest: the smallest worst",
-        "# |deviation| / tolerance (bracket not counted); cheapest_<metric>: the rule for that",
-        "# metric alone.",
+        "included; cheapest by element-steps.",
+        "# nearest: the smallest worst |deviation| / tolerance (the bracket not counted);",
+        "# cheapest_<metric>: the cheapest mesh within the rule for that metric alone.",
         "[choice]",
         f"tolerance_cmps95 = {TOLERANCE['cmps95']:g}\ntolerance_cmpsr95 = "
         f"{TOLERANCE['cmpsr95']:g}\ntolerance_csdm15 = {TOLERANCE['csdm15']:g}",
