@@ -298,6 +298,44 @@ def test_ctrl_c_inside_a_cycle_keeps_the_cycle_so_far_in_float32(tmp_path, monke
     )
 
 
+def test_a_stop_inside_a_segment_keeps_every_output_reached(tmp_path, monkeypatch):
+    """Ctrl-C at an output in the middle of a 5 ms segment (float32): the checkpoint holds
+    the cycle up to that output, not to the segment's start, and the resumed run takes the
+    uninterrupted run's steps bit for bit."""
+    from headimpact.study.execute._heartbeat import Heartbeat
+
+    config = _he_only()
+    config["solver"]["precision"] = "float32"
+    ref = tmp_path / "uninterrupted"
+    run_study(config, ref, progress=False)
+    real, seen = Heartbeat.update, []
+
+    def update(self, t_s, steps=None, cycle=None):
+        if t_s > 7e-3 - 1e-9 and not seen:  # the output at 7 ms, inside the 5-10 ms segment
+            seen.append(t_s)
+            raise KeyboardInterrupt
+        return real(self, t_s, steps, cycle)
+
+    out = tmp_path / "stopped_at_7_ms"
+    with monkeypatch.context() as m:
+        m.setattr(Heartbeat, "update", update)
+        with pytest.raises(KeyboardInterrupt):
+            run_study(config, out, progress=False)
+    header = _header(out / "checkpoints" / "he_sagittal.npz")
+    assert seen == [pytest.approx(7e-3)]
+    assert (header["cycles_done"], header["mid_t_s"]) == (0, pytest.approx(7e-3))
+    assert run_study(config, out, resume=True, progress=False).complete
+    assert _he_rows(out) == _he_rows(ref)
+    a = np.load(out / "fields" / "cycle_fields.npz")["he_sagittal/cmps"]
+    np.testing.assert_array_equal(
+        a, np.load(ref / "fields" / "cycle_fields.npz")["he_sagittal/cmps"]
+    )
+    # the history: every output once, the stopped segment's first part from the checkpoint
+    hist, want = _rows(out / "histories.csv"), _rows(ref / "histories.csv")
+    assert [r["time_s"] for r in hist] == [r["time_s"] for r in want]
+    assert hist == want
+
+
 @pytest.mark.slow
 def test_resume_after_sigkill_of_a_real_process(tiny, tmp_path):
     import subprocess

@@ -118,6 +118,12 @@ def run_chunks(solver, state, t_end: float, progress: Callable | bool | None,
     ``on_output(state)`` (a dict of scalars) when given, and ``progress(info)`` is
     called with ``t``, ``t_end`` (s), ``step``, ``steps_per_s`` and ``eta_s``.
     ``progress=True`` shows a rich progress bar.
+
+    An exception that stops the loop from outside (Ctrl-C, or a stop request raised from
+    ``progress``) leaves with ``last_output`` = (the state at the last output reached,
+    the history up to it): what the caller can keep, e.g. a checkpoint at that output.
+    An :class:`~headimpact.errors.InstabilityError` carries its own ``state`` and
+    ``history`` instead.
     """
     out = solver.output_interval
     frame = float(getattr(solver, "maxima_interval", 0.0))
@@ -128,40 +134,48 @@ def run_chunks(solver, state, t_end: float, progress: Callable | bool | None,
     tol = 1e-6 * solver.dt
     wall0, step0, t_start = time.perf_counter(), int(state.step), t
     good = state  # the last checked state (an output time)
-    while t < t_end - tol:
-        t_out = _next_multiple(t, out, tol, t_end)
-        t_next = min(t_out, _next_multiple(t, frame, tol, t_end)) if frame else t_out
-        at_output = t_next >= t_out - tol
-        t_to = t_out if at_output else t_next
-        if solver.adaptive:  # a chunk short enough that its elements stiffen little in it
-            t_to, stiff = _bounded_end(solver, state, t, t_to)
-            at_output = at_output and t_to >= t_out - tol
-        else:
-            stiff = 1.0
-        new, rec, t_new, dt = _chunk(solver, state, t, t_to, stiff, at_output)
-        if frame and _on_grid(t_new, frame, tol):
-            new = solver.sample_maxima(new)
-        if not at_output:  # a frame (or a shorter chunk) between two outputs
+    last = (state, 0)  # the last output state and how many records reach it, set at once
+    try:
+        while t < t_end - tol:
+            t_out = _next_multiple(t, out, tol, t_end)
+            t_next = min(t_out, _next_multiple(t, frame, tol, t_end)) if frame else t_out
+            at_output = t_next >= t_out - tol
+            t_to = t_out if at_output else t_next
+            if solver.adaptive:  # a chunk short enough that its elements stiffen little in it
+                t_to, stiff = _bounded_end(solver, state, t, t_to)
+                at_output = at_output and t_to >= t_out - tol
+            else:
+                stiff = 1.0
+            new, rec, t_new, dt = _chunk(solver, state, t, t_to, stiff, at_output)
+            if frame and _on_grid(t_new, frame, tol):
+                new = solver.sample_maxima(new)
+            if not at_output:  # a frame (or a shorter chunk) between two outputs
+                state, t = new, t_new
+                continue
+            rec = jax.device_get(rec)
+            rec["time"], rec["dt"] = t_new, float(dt)
+            why = check_record(rec, solver.noise_energy)
+            if why is not None:
+                raise _instability(solver, new, good, t_new, history_to_numpy(records), why)
+            if on_output is not None:
+                rec.update(on_output(new))
             state, t = new, t_new
-            continue
-        rec = jax.device_get(rec)
-        rec["time"], rec["dt"] = t_new, float(dt)
-        why = check_record(rec, solver.noise_energy)
-        if why is not None:
-            raise _instability(solver, new, good, t_new, history_to_numpy(records), why)
-        if on_output is not None:
-            rec.update(on_output(new))
-        state, t = new, t_new
-        good = state
-        records.append(rec)
-        if progress:
-            wall = time.perf_counter() - wall0
-            steps = int(state.step)
-            progress(
-                {"t": t, "t_end": t_end, "step": steps,
-                 "steps_per_s": (steps - step0) / max(wall, 1e-9),
-                 "eta_s": wall * (t_end - t) / max(t - t_start, 1e-12)}
-            )  # fmt: skip
+            good = state
+            records.append(rec)
+            last = (state, len(records))
+            if progress:
+                wall = time.perf_counter() - wall0
+                steps = int(state.step)
+                progress(
+                    {"t": t, "t_end": t_end, "step": steps,
+                     "steps_per_s": (steps - step0) / max(wall, 1e-9),
+                     "eta_s": wall * (t_end - t) / max(t - t_start, 1e-12)}
+                )  # fmt: skip
+    except InstabilityError:
+        raise
+    except BaseException as exc:  # Ctrl-C or a stop request: say what is done
+        exc.last_output = (last[0], history_to_numpy(records[: last[1]]))
+        raise
     return state, history_to_numpy(records)
 
 

@@ -1,11 +1,12 @@
 """One cycle of a run: advance to the cycle's end, and what happens after it.
 
 A cycle is advanced in segments of :data:`SEGMENT_OUTPUTS` output intervals, and a
-checkpoint inside the cycle is written at a segment end (a long cycle then survives
-the end of a session). A cycle that diverges is rerun from its start with the time
-step halved (at most :data:`MAX_REFINE` times); after the cycle the run records the
-per-element cycle fields, and for a settled case brings the brain to rest (impact
-logs: the material then recovers over the real interval).
+timed checkpoint inside the cycle is written at a segment end (a long cycle then
+survives the end of a session); a stop keeps the cycle up to its last output. A cycle
+that diverges is rerun from its start with the time step halved (at most
+:data:`MAX_REFINE` times); after the cycle the run records the per-element cycle
+fields, and for a settled case brings the brain to rest (impact logs: the material then
+recovers over the real interval).
 """
 
 from __future__ import annotations
@@ -25,10 +26,11 @@ __all__ = ["run_cycle", "after_cycle", "MAX_REFINE", "SEGMENT_OUTPUTS"]
 _FIELD_KEYS = ("cmps", "cmpsr", "eta", "wdev_max")
 #: How often a diverged cycle is rerun with the time step halved.
 MAX_REFINE = 2
-#: Output intervals per segment of a cycle (5 ms at the default 0.5 ms). Every run
-#: is segmented, whether or not a checkpoint falls due, so that a run resumed inside
-#: a cycle takes the same steps as an uninterrupted one: each segment starts from
-#: the stiffening of its first state, which the resumed run computes alike.
+#: Output intervals per segment of a cycle (5 ms at the default 0.5 ms): the timed
+#: checkpoints fall at segment ends. A stop (Ctrl-C, a stop request) keeps the cycle
+#: up to its last output. A run resumed inside a cycle takes the same steps as an
+#: uninterrupted one: each chunk starts from the stiffening of its own first state,
+#: which the resumed run computes alike.
 SEGMENT_OUTPUTS = 10
 
 #: ``save(solver, cycle_start, state, parts, stopping)``: checkpoint inside a cycle
@@ -113,14 +115,31 @@ def _segments(solver, start, state, t_end: float, parts: list, update, sampler, 
         t_next = min(k * SEGMENT_OUTPUTS * out, t_end)
         try:
             state, hist = solver.advance(state, t_next, progress=update, on_output=sampler)
-        except (KeyboardInterrupt, Interrupted):
-            if save is not None:  # keep the cycle up to the last segment end
+        except (KeyboardInterrupt, Interrupted) as exc:
+            if save is not None:  # keep the cycle up to the last output reached
+                state, parts = _with_last_output(state, parts, exc)
                 save(solver, start, state, parts, stopping=True)
             raise
         parts.append(hist)
         if save is not None and state.t() < t_end - tol:
             save(solver, start, state, parts, stopping=False)
     return state
+
+
+def _with_last_output(state, parts: list, exc: BaseException) -> tuple:
+    """The state and histories to keep when a segment stops: up to its last output.
+
+    The loop leaves the state of the last output it reached on the exception
+    (``last_output``, :func:`~headimpact.solver._loop.run_chunks`); a stop inside a
+    segment then keeps its outputs so far instead of going back to the segment's start
+    (at 3 mm a 5 ms segment of the sagittal pulse is ≈ 35 k steps). A resumed run takes
+    the same steps from there: every chunk starts from the stiffening of its own first
+    state, a segment's first or not.
+    """
+    got = getattr(exc, "last_output", None)
+    if got is None or not len(got[1].get("time", [])):
+        return state, parts
+    return got[0], [*parts, got[1]]
 
 
 def concat_history(parts: list) -> dict:
