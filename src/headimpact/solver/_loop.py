@@ -133,8 +133,8 @@ def run_chunks(solver, state, t_end: float, progress: Callable | bool | None,
     t = state.t()
     tol = 1e-6 * solver.dt
     wall0, step0, t_start = time.perf_counter(), int(state.step), t
-    good = state  # the last checked state (an output time)
-    last = (state, 0)  # the last output state and how many records reach it, set at once
+    # the last checked state (an output time) and how many records reach it, set at once
+    last = (state, 0)
     try:
         while t < t_end - tol:
             t_out = _next_multiple(t, out, tol, t_end)
@@ -156,11 +156,10 @@ def run_chunks(solver, state, t_end: float, progress: Callable | bool | None,
             rec["time"], rec["dt"] = t_new, float(dt)
             why = check_record(rec, solver.noise_energy)
             if why is not None:
-                raise _instability(solver, new, good, t_new, history_to_numpy(records), why)
+                raise _instability(solver, new, last[0], t_new, history_to_numpy(records), why)
             if on_output is not None:
                 rec.update(on_output(new))
             state, t = new, t_new
-            good = state
             records.append(rec)
             last = (state, len(records))
             if progress:
